@@ -1,0 +1,1 @@
+"""MJCF assets, shipped as package data."""
