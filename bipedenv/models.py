@@ -1,0 +1,199 @@
+"""Assemble a robot (MJCF shipped in the package) and a terrain (hfield) into a MuJoCo model.
+
+The MJCF files are read through :mod:`importlib.resources`, so the models build the same from a
+checkout, an editable install or a wheel. The terrain is attached with :class:`mujoco.MjSpec`; a
+compiled model can take a new terrain of the same extent in place (:meth:`BipedModel.set_terrain`)
+so an env can draw a new terrain per reset without recompiling.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from importlib import resources
+
+import mujoco
+import numpy as np
+
+from bipedenv.terrain import Flat, HeightfieldGrid, HeightProfile, Terrain, sample
+
+__all__ = ["ROBOTS", "BipedModel", "RobotInfo", "build_model", "mjcf_text", "robot_info"]
+
+_ASSET_PACKAGE = "bipedenv.assets.mjcf"
+_INCLUDES = ("common.xml",)
+TERRAIN_NAME = "terrain"
+# Terrain contacts: the terrain geom has the higher priority, so its friction and contact
+# parameters decide every foot contact (MuJoCo otherwise takes the max friction of the pair).
+_TERRAIN_PRIORITY = 1
+
+
+@dataclass(frozen=True)
+class RobotInfo:
+    """Names of everything a controller or env looks up on a robot."""
+
+    name: str
+    sides: tuple[str, str]
+    leg_joints: tuple[str, ...]  # per side, proximal to distal: hip, knee(, ankle)
+    leg_end_site: str  # virtual leg end: the foot (5-link) or the ankle (7-link), per side
+    contact_points: tuple[str, ...]  # foot contact geoms per side: ("foot",) or ("heel", "toe")
+    root_joints: tuple[str, str, str] = ("rootx", "rootz", "rooty")
+    trunk: str = "trunk"
+    hip_site: str = "hip"
+
+    def joint(self, side: str, part: str) -> str:
+        return f"{side}_{part}"
+
+    @property
+    def actuated_joints(self) -> tuple[str, ...]:
+        return tuple(f"{s}_{j}" for s in self.sides for j in self.leg_joints)
+
+    @property
+    def foot_geoms(self) -> tuple[str, ...]:
+        return tuple(f"{s}_{p}" for s in self.sides for p in self.contact_points)
+
+    def leg_end(self, side: str) -> str:
+        return f"{side}_{self.leg_end_site}"
+
+
+_ROBOTS: dict[str, RobotInfo] = {
+    "seven_link": RobotInfo(
+        name="seven_link",
+        sides=("left", "right"),
+        leg_joints=("hip", "knee", "ankle"),
+        leg_end_site="ankle",
+        contact_points=("heel", "toe"),
+    ),
+    "five_link": RobotInfo(
+        name="five_link",
+        sides=("left", "right"),
+        leg_joints=("hip", "knee"),
+        leg_end_site="foot",
+        contact_points=("foot",),
+    ),
+}
+ROBOTS: tuple[str, ...] = tuple(_ROBOTS)
+
+
+def robot_info(robot: str) -> RobotInfo:
+    """Naming of ``robot`` (``"seven_link"`` or ``"five_link"``)."""
+    if robot not in _ROBOTS:
+        raise ValueError(f"unknown robot {robot!r}; valid choices: {list(ROBOTS)}")
+    return _ROBOTS[robot]
+
+
+def mjcf_text(name: str) -> str:
+    """Text of a packaged MJCF file, e.g. ``"five_link.xml"`` or ``"common.xml"``."""
+    return resources.files(_ASSET_PACKAGE).joinpath(name).read_text(encoding="utf-8")
+
+
+def _robot_spec(robot: str) -> mujoco.MjSpec:
+    robot_info(robot)
+    includes = {inc: mjcf_text(inc).encode() for inc in _INCLUDES}
+    return mujoco.MjSpec.from_string(mjcf_text(f"{robot}.xml"), include=includes)
+
+
+def _add_terrain(spec: mujoco.MjSpec, profile: HeightProfile, friction: float) -> None:
+    grid = profile.grid
+    half_length = 0.5 * (grid.x_max - grid.x_min)
+    rows = np.tile(profile.data, grid.nrow)  # equal rows: the ground is constant across y
+    spec.add_hfield(
+        name=TERRAIN_NAME,
+        nrow=grid.nrow,
+        ncol=grid.ncol,
+        size=[half_length, grid.half_width, profile.elevation, grid.base],
+        userdata=rows.tolist(),
+    )
+    spec.worldbody.add_geom(
+        name=TERRAIN_NAME,
+        type=mujoco.mjtGeom.mjGEOM_HFIELD,
+        hfieldname=TERRAIN_NAME,
+        pos=[grid.x_min + half_length, 0.0, profile.z_offset],
+        material="terrain",
+        contype=1,
+        conaffinity=0,
+        condim=3,
+        priority=_TERRAIN_PRIORITY,
+        friction=[friction, 0.005, 0.0001],
+        solref=[0.004, 1.0],
+        solimp=[0.9, 0.95, 0.001, 0.5, 2.0],
+        margin=0.0,
+        gap=0.0,
+    )
+
+
+@dataclass
+class BipedModel:
+    """A compiled robot + terrain, with the terrain's height profile and the robot's names."""
+
+    info: RobotInfo
+    model: mujoco.MjModel
+    profile: HeightProfile
+    friction: float
+
+    @property
+    def robot(self) -> str:
+        return self.info.name
+
+    @property
+    def terrain(self) -> Terrain:
+        return self.profile.terrain
+
+    def height_at(self, x: float | np.ndarray) -> float | np.ndarray:
+        return self.profile.height_at(x)
+
+    def set_terrain(self, terrain: Terrain) -> HeightProfile:
+        """Write ``terrain`` into the compiled model's hfield (same grid and z scale).
+
+        Raises ValueError when its height range does not fit the compiled z scale. A renderer
+        holding this model must re-upload the hfield (``mjr_uploadHField``) to show it.
+        """
+        profile = sample(terrain, self.profile.grid, elevation=self.profile.elevation)
+        hfield = self.model.hfield(TERRAIN_NAME)
+        grid = profile.grid
+        self.model.hfield_data[hfield.adr[0]: hfield.adr[0] + grid.nrow * grid.ncol] = np.tile(
+            profile.data, grid.nrow
+        )
+        self.model.geom(TERRAIN_NAME).pos[2] = profile.z_offset
+        self.profile = profile
+        return profile
+
+    def set_friction(self, friction: float) -> None:
+        _check_friction(friction)
+        self.model.geom(TERRAIN_NAME).friction[0] = friction
+        self.friction = friction
+
+
+def _check_friction(friction: float) -> None:
+    if not np.isfinite(friction) or friction <= 0:
+        raise ValueError(f"friction must be a finite number > 0, got {friction!r}")
+
+
+def build_model(
+    robot: str,
+    terrain: Terrain | None = None,
+    *,
+    friction: float = 1.0,
+    grid: HeightfieldGrid | None = None,
+    timestep: float | None = None,
+) -> BipedModel:
+    """Compile ``robot`` on ``terrain`` (flat by default) with ground ``friction``.
+
+    ``timestep`` overrides the model's 1 ms step (must be <= 1 ms, the thesis's step).
+    """
+    info = robot_info(robot)
+    _check_friction(friction)
+    terrain = terrain if terrain is not None else Flat()
+    if not isinstance(terrain, Terrain):
+        raise ValueError(f"terrain must be a bipedenv.terrain.Terrain, got {terrain!r}")
+    profile = sample(terrain, grid)
+    spec = _robot_spec(robot)
+    _add_terrain(spec, profile, friction)
+    if timestep is not None:
+        if not 0 < timestep <= 1e-3:
+            raise ValueError(f"timestep must be in (0, 0.001] s, got {timestep!r}")
+        spec.option.timestep = timestep
+    model = spec.compile()
+    biped = BipedModel(info=info, model=model, profile=profile, friction=friction)
+    # The compiler rescales hfield data to span [0, 1]; write the profile's own data back so the
+    # surface is exactly z_offset + elevation * data whatever the terrain's range.
+    biped.set_terrain(terrain)
+    return biped

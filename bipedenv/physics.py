@@ -1,0 +1,142 @@
+"""Named observables of a simulated biped: what controllers, envs and tests read off MuJoCo.
+
+Every id is resolved by name once, at construction; the per-step reads are plain indexing.
+Forces are in the world frame, as (x, z) pairs: the robots are planar.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from bipedenv.models import TERRAIN_NAME, BipedModel
+
+__all__ = ["BipedPhysics"]
+
+
+class BipedPhysics:
+    """Read-only views of a :class:`~bipedenv.models.BipedModel` simulation."""
+
+    def __init__(self, biped: BipedModel, data: mujoco.MjData) -> None:
+        model = biped.model
+        info = biped.info
+        self.biped = biped
+        self.model = model
+        self.data = data
+        self.info = info
+        self.trunk_id = model.body(info.trunk).id
+        self.qpos_x = int(model.joint(info.root_joints[0]).qposadr[0])
+        self.qpos_z = int(model.joint(info.root_joints[1]).qposadr[0])
+        self.qpos_pitch = int(model.joint(info.root_joints[2]).qposadr[0])
+        self.dof_x = int(model.joint(info.root_joints[0]).dofadr[0])
+        self.dof_z = int(model.joint(info.root_joints[1]).dofadr[0])
+        self.dof_pitch = int(model.joint(info.root_joints[2]).dofadr[0])
+        joints = info.actuated_joints
+        self.joint_names = joints
+        self.joint_qpos = np.array([model.joint(j).qposadr[0] for j in joints], dtype=int)
+        self.joint_dof = np.array([model.joint(j).dofadr[0] for j in joints], dtype=int)
+        self.terrain_geom = model.geom(TERRAIN_NAME).id
+        self.foot_geom_names = info.foot_geoms
+        self.foot_geom_ids = np.array([model.geom(g).id for g in info.foot_geoms], dtype=int)
+        # geom id -> slot in foot_geom_ids, or -1 for a non-foot robot geom
+        self._foot_slot = np.full(model.ngeom, -1, dtype=int)
+        self._foot_slot[self.foot_geom_ids] = np.arange(self.foot_geom_ids.size)
+        self._force6 = np.zeros(6)
+        self.total_mass = float(model.body_subtreemass[self.trunk_id])
+
+    # --- trunk -------------------------------------------------------------------------------
+    @property
+    def hip_x(self) -> float:
+        return float(self.data.qpos[self.qpos_x])
+
+    @property
+    def hip_z(self) -> float:
+        return float(self.data.qpos[self.qpos_z])
+
+    @property
+    def pitch(self) -> float:
+        """Absolute trunk angle from the vertical, counter-clockwise positive (+: leaning back)."""
+        return float(self.data.qpos[self.qpos_pitch])
+
+    @property
+    def pitch_rate(self) -> float:
+        return float(self.data.qvel[self.dof_pitch])
+
+    def hip_height_above_ground(self) -> float:
+        return self.hip_z - float(self.biped.height_at(self.hip_x))
+
+    # --- whole body --------------------------------------------------------------------------
+    def com(self) -> np.ndarray:
+        """Whole-robot centre of mass (x, z), valid after mj_forward / mj_step."""
+        c = self.data.subtree_com[self.trunk_id]
+        return np.array([c[0], c[2]])
+
+    def com_velocity(self) -> np.ndarray:
+        """Whole-robot CoM velocity (x, z); computes mj_subtreeVel."""
+        mujoco.mj_subtreeVel(self.model, self.data)
+        v = self.data.subtree_linvel[self.trunk_id]
+        return np.array([v[0], v[2]])
+
+    def joint_angles(self) -> np.ndarray:
+        return self.data.qpos[self.joint_qpos].copy()
+
+    def joint_velocities(self) -> np.ndarray:
+        return self.data.qvel[self.joint_dof].copy()
+
+    # --- contacts ----------------------------------------------------------------------------
+    def foot_forces(self) -> np.ndarray:
+        """Ground reaction force (x, z) on each foot contact geom, shape (n_foot_geoms, 2)."""
+        out = np.zeros((self.foot_geom_ids.size, 2))
+        data = self.data
+        for i in range(data.ncon):
+            con = data.contact[i]
+            g1, g2 = int(con.geom1), int(con.geom2)
+            if g1 == self.terrain_geom:
+                robot_geom, sign = g2, 1.0
+            elif g2 == self.terrain_geom:
+                robot_geom, sign = g1, -1.0
+            else:
+                continue
+            slot = self._foot_slot[robot_geom]
+            if slot < 0:
+                continue
+            mujoco.mj_contactForce(self.model, data, i, self._force6)
+            # contact frame rows: normal (geom1 -> geom2), tangent1, tangent2; the force acts on
+            # geom2 along +normal, so it is the GRF on the robot geom when the terrain is geom1.
+            world = con.frame.reshape(3, 3).T @ self._force6[:3]
+            out[slot, 0] += sign * world[0]
+            out[slot, 1] += sign * world[2]
+        return out
+
+    def foot_contacts(self) -> np.ndarray:
+        """Whether each foot contact geom touches the terrain (bool, shape (n_foot_geoms,))."""
+        flags = np.zeros(self.foot_geom_ids.size, dtype=bool)
+        data = self.data
+        for i in range(data.ncon):
+            con = data.contact[i]
+            g1, g2 = int(con.geom1), int(con.geom2)
+            other = g2 if g1 == self.terrain_geom else g1 if g2 == self.terrain_geom else -1
+            if other >= 0 and self._foot_slot[other] >= 0:
+                flags[self._foot_slot[other]] = True
+        return flags
+
+    def non_foot_ground_contact(self) -> str | None:
+        """Name of a non-foot robot geom touching the terrain, or None."""
+        data = self.data
+        for i in range(data.ncon):
+            con = data.contact[i]
+            g1, g2 = int(con.geom1), int(con.geom2)
+            other = g2 if g1 == self.terrain_geom else g1 if g2 == self.terrain_geom else -1
+            if other >= 0 and self._foot_slot[other] < 0:
+                return self.model.geom(other).name
+        return None
+
+    def max_penetration(self) -> float:
+        """Deepest terrain penetration among current contacts (m, >= 0)."""
+        data = self.data
+        depth = 0.0
+        for i in range(data.ncon):
+            con = data.contact[i]
+            if self.terrain_geom in (con.geom1, con.geom2):
+                depth = max(depth, -float(con.dist))
+        return depth

@@ -1,0 +1,327 @@
+"""Terrain profiles for the planar walkers, sampled into a MuJoCo heightfield.
+
+A terrain is a frozen, seeded description of the ground height ``z(x)`` (metres) along the
+walking direction; the ground is constant across ``y``. :class:`HeightfieldGrid` fixes the
+sampling (extent and resolution); :func:`sample` turns a terrain into a :class:`HeightProfile`,
+which is exactly what MuJoCo collides against (the float32 hfield data scaled by the hfield's
+elevation and shifted by the geom's height), so :meth:`HeightProfile.height_at` agrees with
+contacts and ray casts.
+
+Every terrain starts with flat ground at ``z = 0`` up to ``start`` so a robot can be placed and
+settle before the feature begins.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field, fields, replace
+from typing import Any, ClassVar
+
+import numpy as np
+from scipy.ndimage import gaussian_filter1d
+
+__all__ = [
+    "TERRAINS",
+    "Flat",
+    "HeightProfile",
+    "HeightfieldGrid",
+    "Rough",
+    "Slope",
+    "Steps",
+    "Terrain",
+    "ThesisSine",
+    "make_terrain",
+    "sample",
+    "thesis_terrain",
+]
+
+
+def _check_non_negative(name: str, value: float) -> None:
+    if not math.isfinite(value) or value < 0:
+        raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+
+
+def _check_positive(name: str, value: float) -> None:
+    if not math.isfinite(value) or value <= 0:
+        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+
+
+class Terrain(ABC):
+    """Ground height along x. Subclasses are frozen dataclasses."""
+
+    kind: ClassVar[str]
+
+    @abstractmethod
+    def heights(self, x: np.ndarray) -> np.ndarray:
+        """Ground height in metres at positions ``x`` (metres), by the terrain's formula."""
+
+    @property
+    def is_random(self) -> bool:
+        """Whether :meth:`reseeded` draws a different terrain (an env draws one per reset)."""
+        return False
+
+    def reseeded(self, seed: int) -> Terrain:
+        """The same kind of terrain drawn with ``seed`` (deterministic terrains return self)."""
+        return self
+
+
+@dataclass(frozen=True)
+class Flat(Terrain):
+    """Flat ground at z = 0."""
+
+    kind: ClassVar[str] = "flat"
+
+    def heights(self, x: np.ndarray) -> np.ndarray:
+        return np.zeros_like(np.asarray(x, dtype=float))
+
+
+@dataclass(frozen=True)
+class ThesisSine(Terrain):
+    """The thesis's rough patch ``z = max(0, offset + A sin(frequency (x - start)))``.
+
+    Thesis: ``z(cm) = 1 + 5 sin(20 x)`` clipped to [0, 6] cm for the 5-link robot (A = 5 cm) and
+    ``1 + 4 sin(20 x)`` clipped to [0, 5] cm for the 7-link robot (A = 4 cm), entered after a flat
+    start. The patch spans ``[start, start + length]`` and flat ground follows; placement and length
+    are ours (the thesis does not give them).
+    """
+
+    kind: ClassVar[str] = "thesis"
+    amplitude: float = 0.04
+    offset: float = 0.01
+    frequency: float = 20.0
+    start: float = 1.5
+    length: float = 25.0
+
+    def __post_init__(self) -> None:
+        _check_non_negative("amplitude", self.amplitude)
+        _check_non_negative("offset", self.offset)
+        _check_positive("frequency", self.frequency)
+        _check_non_negative("length", self.length)
+
+    def heights(self, x: np.ndarray) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        wave = np.sin(self.frequency * (x - self.start))
+        z = np.maximum(0.0, self.offset + self.amplitude * wave)
+        return np.where((x >= self.start) & (x <= self.start + self.length), z, 0.0)
+
+
+@dataclass(frozen=True)
+class Rough(Terrain):
+    """Seeded random rough ground with heights in ``[0, amplitude]``.
+
+    White noise on a lattice of spacing ``correlation_length / 4`` is smoothed by a Gaussian of
+    standard deviation ``correlation_length`` and rescaled to span ``[0, amplitude]``; a linear
+    ramp over ``ramp`` metres after ``start`` avoids a cliff at the start of the patch.
+    """
+
+    kind: ClassVar[str] = "rough"
+    amplitude: float = 0.02
+    correlation_length: float = 0.15
+    seed: int = 0
+    start: float = 1.5
+    length: float = 30.0
+    ramp: float = 0.5
+    _lattice: np.ndarray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        _check_non_negative("amplitude", self.amplitude)
+        _check_positive("correlation_length", self.correlation_length)
+        _check_positive("length", self.length)
+        _check_non_negative("ramp", self.ramp)
+        if not isinstance(self.seed, int | np.integer):
+            raise ValueError(f"seed must be an int, got {self.seed!r}")
+        spacing = self.correlation_length / 4.0
+        n = int(math.ceil(self.length / spacing)) + 1
+        noise = np.random.default_rng(int(self.seed)).standard_normal(n)
+        smooth = gaussian_filter1d(noise, sigma=4.0, mode="reflect")
+        span = float(smooth.max() - smooth.min())
+        unit = (smooth - smooth.min()) / span if span > 0 else np.zeros(n)
+        object.__setattr__(self, "_lattice", unit)
+
+    @property
+    def is_random(self) -> bool:
+        return True
+
+    def reseeded(self, seed: int) -> Rough:
+        return replace(self, seed=int(seed))
+
+    def heights(self, x: np.ndarray) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        s = x - self.start
+        spacing = self.correlation_length / 4.0
+        lattice_x = np.arange(self._lattice.size) * spacing
+        z = self.amplitude * np.interp(s, lattice_x, self._lattice)
+        envelope = np.clip(s / self.ramp, 0.0, 1.0) if self.ramp > 0 else (s >= 0).astype(float)
+        return np.where((s >= 0) & (s <= self.length), z * envelope, 0.0)
+
+
+@dataclass(frozen=True)
+class Steps(Terrain):
+    """A staircase: a rise of ``height`` every ``length`` metres from ``start``.
+
+    ``n_steps`` limits the number of rises (then the ground stays level); ``descending`` turns
+    the staircase downwards.
+    """
+
+    kind: ClassVar[str] = "steps"
+    height: float = 0.04
+    length: float = 0.5
+    start: float = 1.5
+    n_steps: int | None = None
+    descending: bool = False
+
+    def __post_init__(self) -> None:
+        _check_non_negative("height", self.height)
+        _check_positive("length", self.length)
+        if self.n_steps is not None and self.n_steps < 0:
+            raise ValueError(f"n_steps must be None or >= 0, got {self.n_steps!r}")
+
+    def heights(self, x: np.ndarray) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        count = np.where(x >= self.start, np.floor((x - self.start) / self.length) + 1.0, 0.0)
+        if self.n_steps is not None:
+            count = np.minimum(count, self.n_steps)
+        sign = -1.0 if self.descending else 1.0
+        return sign * self.height * count
+
+
+@dataclass(frozen=True)
+class Slope(Terrain):
+    """A constant incline of ``degrees`` (negative: downhill) from ``start``."""
+
+    kind: ClassVar[str] = "slope"
+    degrees: float = 5.0
+    start: float = 1.5
+
+    def __post_init__(self) -> None:
+        if not math.isfinite(self.degrees) or abs(self.degrees) >= 45.0:
+            raise ValueError(f"degrees must be finite and within (-45, 45), got {self.degrees!r}")
+
+    def heights(self, x: np.ndarray) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        return math.tan(math.radians(self.degrees)) * np.maximum(0.0, x - self.start)
+
+
+TERRAINS: dict[str, type[Terrain]] = {
+    cls.kind: cls for cls in (Flat, ThesisSine, Rough, Steps, Slope)
+}
+
+
+def make_terrain(name: str, **params: Any) -> Terrain:
+    """Build a terrain by name (``"flat"``, ``"thesis"``, ``"rough"``, ``"steps"``, ``"slope"``)."""
+    if name not in TERRAINS:
+        raise ValueError(f"unknown terrain {name!r}; valid choices: {sorted(TERRAINS)}")
+    cls = TERRAINS[name]
+    valid = [f.name for f in fields(cls) if f.init]  # type: ignore[arg-type]
+    unknown = sorted(set(params) - set(valid))
+    if unknown:
+        raise ValueError(
+            f"unknown parameter(s) {unknown} for terrain {name!r}; valid parameters: {valid}"
+        )
+    return cls(**params)
+
+
+def thesis_terrain(robot: str) -> ThesisSine:
+    """The thesis's sine patch for ``robot``: A = 5 cm for the 5-link, 4 cm for the 7-link."""
+    amplitudes = {"five_link": 0.05, "seven_link": 0.04}
+    if robot not in amplitudes:
+        raise ValueError(f"unknown robot {robot!r}; valid choices: {sorted(amplitudes)}")
+    return ThesisSine(amplitude=amplitudes[robot])
+
+
+@dataclass(frozen=True)
+class HeightfieldGrid:
+    """Where and how finely a terrain is sampled into the hfield.
+
+    5 mm resolution is finer than any feature here and keeps the contact count small (SPEC §5:
+    a 2 mm grid with a zero margin hits MuJoCo's contact cap; 5-10 mm differ by < 0.1 mm).
+    """
+
+    x_min: float = -2.0
+    x_max: float = 38.0
+    resolution: float = 0.005
+    half_width: float = 0.5
+    base: float = 0.2
+    min_elevation: float = 0.5
+
+    def __post_init__(self) -> None:
+        if not self.x_max > self.x_min:
+            raise ValueError(f"x_max ({self.x_max}) must exceed x_min ({self.x_min})")
+        _check_positive("resolution", self.resolution)
+        _check_positive("half_width", self.half_width)
+        _check_positive("base", self.base)
+        _check_positive("min_elevation", self.min_elevation)
+
+    @property
+    def ncol(self) -> int:
+        return int(round((self.x_max - self.x_min) / self.resolution)) + 1
+
+    @property
+    def nrow(self) -> int:
+        return 3
+
+    @property
+    def xs(self) -> np.ndarray:
+        return np.linspace(self.x_min, self.x_max, self.ncol)
+
+
+@dataclass(frozen=True)
+class HeightProfile:
+    """A terrain sampled onto a grid, in the form MuJoCo stores it.
+
+    ``data`` is the normalised float32 hfield column profile, ``elevation`` the hfield's z size and
+    ``z_offset`` the geom's height; the surface is ``z_offset + elevation * data``, linear between
+    grid points (the rows are equal, so MuJoCo's triangles are flat across y).
+    """
+
+    terrain: Terrain
+    grid: HeightfieldGrid
+    data: np.ndarray
+    elevation: float
+    z_offset: float
+
+    @property
+    def xs(self) -> np.ndarray:
+        return self.grid.xs
+
+    @property
+    def surface(self) -> np.ndarray:
+        return self.z_offset + self.elevation * self.data.astype(np.float64)
+
+    def height_at(self, x: float | np.ndarray) -> float | np.ndarray:
+        """Ground height under ``x`` on the surface MuJoCo collides against."""
+        z = np.interp(x, self.xs, self.surface)
+        return float(z) if np.ndim(z) == 0 else z
+
+    def slope_at(self, x: float) -> float:
+        """Ground slope dz/dx under ``x`` (of the grid segment containing x)."""
+        xs = self.xs
+        i = int(np.clip(np.searchsorted(xs, x) - 1, 0, xs.size - 2))
+        surface = self.surface
+        return float((surface[i + 1] - surface[i]) / (xs[i + 1] - xs[i]))
+
+
+def sample(terrain: Terrain, grid: HeightfieldGrid | None = None,
+           elevation: float | None = None) -> HeightProfile:
+    """Sample ``terrain`` on ``grid``; ``elevation`` fixes the hfield's z scale (to re-use a model).
+
+    The z scale is the terrain's height range, at least ``grid.min_elevation``, so a model compiled
+    for one rough terrain can take another without recompiling.
+    """
+    grid = grid or HeightfieldGrid()
+    z = np.asarray(terrain.heights(grid.xs), dtype=np.float64)
+    if not np.all(np.isfinite(z)):
+        raise ValueError(f"terrain {terrain!r} produced non-finite heights")
+    z_min = float(z.min())
+    span = float(z.max()) - z_min
+    if elevation is None:
+        elevation = max(span, grid.min_elevation)
+    elif span > elevation * (1 + 1e-9):
+        raise ValueError(
+            f"terrain height range {span:.3f} m exceeds the model's hfield elevation "
+            f"{elevation:.3f} m; build a new model for this terrain"
+        )
+    data = ((z - z_min) / elevation).astype(np.float32)
+    return HeightProfile(terrain=terrain, grid=grid, data=data, elevation=float(elevation),
+                         z_offset=z_min)
