@@ -16,7 +16,9 @@ import numpy as np
 
 from bipedenv.terrain import Flat, HeightfieldGrid, HeightProfile, Terrain, sample
 
-__all__ = ["ROBOTS", "BipedModel", "RobotInfo", "build_model", "mjcf_text", "robot_info"]
+__all__ = [
+    "ROBOTS", "BipedModel", "RobotInfo", "build_model", "build_spec", "mjcf_text", "robot_info",
+]
 
 _ASSET_PACKAGE = "bipedenv.assets.mjcf"
 _INCLUDES = ("common.xml",)
@@ -114,10 +116,22 @@ def _add_terrain(spec: mujoco.MjSpec, profile: HeightProfile, friction: float) -
         priority=_TERRAIN_PRIORITY,
         friction=[friction, 0.005, 0.0001],
         solref=[0.004, 1.0],
-        solimp=[0.9, 0.95, 0.001, 0.5, 2.0],
+        solimp=[0.9, 0.99, 0.001, 0.5, 2.0],
         margin=0.0,
         gap=0.0,
     )
+
+
+def build_spec(robot: str, profile: HeightProfile, friction: float = 1.0) -> mujoco.MjSpec:
+    """The uncompiled robot + terrain, for callers that add to the scene before compiling.
+
+    After ``compile()`` the hfield holds the compiler's [0, 1]-rescaled data; call
+    :meth:`BipedModel.set_terrain` (as :func:`build_model` does) to write the exact profile.
+    """
+    _check_friction(friction)
+    spec = _robot_spec(robot)
+    _add_terrain(spec, profile, friction)
+    return spec
 
 
 @dataclass
@@ -185,8 +199,7 @@ def build_model(
     if not isinstance(terrain, Terrain):
         raise ValueError(f"terrain must be a bipedenv.terrain.Terrain, got {terrain!r}")
     profile = sample(terrain, grid)
-    spec = _robot_spec(robot)
-    _add_terrain(spec, profile, friction)
+    spec = build_spec(robot, profile, friction)
     if timestep is not None:
         if not 0 < timestep <= 1e-3:
             raise ValueError(f"timestep must be in (0, 0.001] s, got {timestep!r}")

@@ -12,15 +12,22 @@
     <headlight ambient="0.4 0.4 0.4" diffuse="0.6 0.6 0.6"/>
   </visual>
   <default>
-    <!-- Small viscous joint friction, as the thesis's "small viscous joint friction". -->
-    <joint type="hinge" axis="0 -1 0" damping="0.1" limited="true"/>
-    <!-- Robot geoms collide only with the terrain (contype 0, conaffinity 1); stiff contact
-         (time constant 4 ms, critically damped) stands in for ODE's CFM 1e-5 / ERP 0.9.
-         margin and gap stay 0: a non-zero margin with a fine hfield exhausts the contact cap. -->
-    <geom contype="0" conaffinity="1" condim="3" friction="1 0.005 0.0001"
-          solref="0.004 1" solimp="0.9 0.95 0.001" margin="0" gap="0" group="0"/>
+    <!-- Small viscous joint friction (the thesis: "small viscous joint friction", no value).
+         1 N m s/rad: with 0.1 a collapsed robot lying on its trunk chatters without settling. -->
+    <joint type="hinge" axis="0 -1 0" damping="1.0" limited="true"/>
+    <!-- Robot geoms collide only with the terrain (contype 0, conaffinity 1).  Feet (class
+         "foot", priority 0) take the terrain geom's contact: time constant 4 ms, critically
+         damped, impedance 0.9-0.99 over 1 mm, standing in for ODE's stiff CFM 1e-5 / ERP 0.9.
+         The other links (priority 2, above the terrain's 1) use a stiffer 3 ms contact so a
+         fallen 45 kg robot does not sink more than a few mm.  margin and gap stay 0: a
+         non-zero margin with a fine hfield exhausts the contact cap. -->
+    <geom contype="0" conaffinity="1" condim="3" friction="1 0.005 0.0001" priority="2"
+          solref="0.003 1" solimp="0.95 0.99 0.001" margin="0" gap="0" group="0"/>
     <site size="0.012" rgba="0.9 0.2 0.2 0" group="3"/>
     <motor ctrllimited="true" forcelimited="true" gear="1"/>
+    <default class="foot">
+      <geom priority="0" material="foot"/>
+    </default>
     <default class="visual">
       <geom contype="0" conaffinity="0" group="1"/>
     </default>

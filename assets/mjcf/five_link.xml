@@ -27,7 +27,7 @@
           <joint name="left_knee" range="-2.618 0"/>
           <inertial pos="0 0 -0.13" mass="0.7" diaginertia="0.0045 0.0045 0.00045"/>
           <geom name="left_shin" type="capsule" fromto="0 0 -0.02 0 0 -0.16" size="0.015" material="left"/>
-          <geom name="left_foot" type="sphere" pos="0 0 -0.19" size="0.01" material="foot"/>
+          <geom name="left_foot" class="foot" type="sphere" pos="0 0 -0.19" size="0.01"/>
           <site name="left_foot" pos="0 0 -0.19" size="0.012"/>
         </body>
       </body>
@@ -39,7 +39,7 @@
           <joint name="right_knee" range="-2.618 0"/>
           <inertial pos="0 0 -0.13" mass="0.7" diaginertia="0.0045 0.0045 0.00045"/>
           <geom name="right_shin" type="capsule" fromto="0 0 -0.02 0 0 -0.16" size="0.015" material="right"/>
-          <geom name="right_foot" type="sphere" pos="0 0 -0.19" size="0.01" material="foot"/>
+          <geom name="right_foot" class="foot" type="sphere" pos="0 0 -0.19" size="0.01"/>
           <site name="right_foot" pos="0 0 -0.19" size="0.012"/>
         </body>
       </body>

@@ -39,8 +39,8 @@
             <geom name="left_sole" class="visual" type="box" pos="0.0325 0 -0.035" size="0.0625 0.03 0.025" material="foot"/>
             <!-- Contact only through heel and toe spheres, so heel-strike, foot-flat, heel-off
                  and toe-off are told apart by which of the two touches. -->
-            <geom name="left_heel" type="sphere" pos="-0.03 0 -0.05" size="0.01" material="foot"/>
-            <geom name="left_toe" type="sphere" pos="0.095 0 -0.05" size="0.01" material="foot"/>
+            <geom name="left_heel" class="foot" type="sphere" pos="-0.03 0 -0.05" size="0.01"/>
+            <geom name="left_toe" class="foot" type="sphere" pos="0.095 0 -0.05" size="0.01"/>
             <site name="left_heel" pos="-0.03 0 -0.05" size="0.012"/>
             <site name="left_toe" pos="0.095 0 -0.05" size="0.012"/>
           </body>
@@ -67,8 +67,8 @@
             <geom name="right_sole" class="visual" type="box" pos="0.0325 0 -0.035" size="0.0625 0.03 0.025" material="foot"/>
             <!-- Contact only through heel and toe spheres, so heel-strike, foot-flat, heel-off
                  and toe-off are told apart by which of the two touches. -->
-            <geom name="right_heel" type="sphere" pos="-0.03 0 -0.05" size="0.01" material="foot"/>
-            <geom name="right_toe" type="sphere" pos="0.095 0 -0.05" size="0.01" material="foot"/>
+            <geom name="right_heel" class="foot" type="sphere" pos="-0.03 0 -0.05" size="0.01"/>
+            <geom name="right_toe" class="foot" type="sphere" pos="0.095 0 -0.05" size="0.01"/>
             <site name="right_heel" pos="-0.03 0 -0.05" size="0.012"/>
             <site name="right_toe" pos="0.095 0 -0.05" size="0.012"/>
           </body>
