@@ -1,4 +1,4 @@
-"""A wheel built from the repo, installed into a fresh venv, finds its MJCF files and controllers."""
+"""A wheel built from the repo, installed in a fresh venv, finds its MJCF files and controllers."""
 
 from __future__ import annotations
 

@@ -61,7 +61,8 @@ def test_rough_is_bounded_seeded_and_correlated() -> None:
     z = a.heights(x)
     assert z.min() >= 0.0 and z.max() <= 0.04 + 1e-12
     assert z.max() > 0.03  # the amplitude is actually reached
-    np.testing.assert_array_equal(z, Rough(amplitude=0.04, correlation_length=0.2, seed=1).heights(x))
+    again = Rough(amplitude=0.04, correlation_length=0.2, seed=1)
+    np.testing.assert_array_equal(z, again.heights(x))
     assert not np.array_equal(z, a.reseeded(2).heights(x))
     assert a.is_random and not Flat().is_random
     # Correlated: neighbours 1 cm apart differ far less than the amplitude.
