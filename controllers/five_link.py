@@ -1,0 +1,461 @@
+"""Reference controller of the 5-link point-foot biped (thesis chapter 3), as it walks in MuJoCo.
+
+Two virtual springy legs hip -> foot (:class:`~controllers.legs.VirtualLeg`). Each leg is in
+one of three modes:
+
+``stance``   the leading support leg: spring-damper axial force ``F_r >= 0`` and force-direction
+             control of the GRF (``beta = eta + beta_tilde``, clipped to the feasible set);
+``trailing`` double support (BTSLIP): the old stance leg keeps its spring (axial force only)
+             after the other foot lands, until its force reaches zero, its foot lifts or
+             ``trailing_timeout`` passes (SPEC §5: an instant switch throws away the ~3 J still
+             stored in the leg and stalls the gait);
+``swing``    VBLA touchdown angle, PD on the virtual leg angle, spring-damper on the leg length
+             towards the retraction profile ``L_d``.
+
+A touchdown is a swing foot that has been in (debounced) contact while ahead of the hip after
+``min_swing_time``. Forces become joint torques by the polar Jacobian transpose (``"jt"``) or by
+constrained operational-space control (``"osc"``), clipped to the actuator ranges.
+
+Loop order: ``mj_step1``, controller, ``mj_step2`` (the controller sees the current state; it
+calls ``mj_subtreeVel`` itself). Foot contact is read from the foot touch sensors, i.e. from the
+last completed ``mj_step2`` (or ``mj_forward``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import mujoco
+import numpy as np
+
+from .laws import (
+    HALF_PI,
+    ControllerState,
+    LegLog,
+    clip_beta,
+    force_direction,
+    grf_polar,
+    polar_to_world,
+    retraction_five_link,
+    spring_damper,
+    swing_angle_pd,
+    vbla_touchdown_angle,
+)
+from .legs import VirtualLeg
+from .mapping import OperationalSpaceMapping, check_mapping
+
+__all__ = ["FiveLinkController", "FiveLinkParams", "set_initial_state"]
+
+ROBOT = "five_link"
+SIDES = ("left", "right")
+_LEG_JOINTS = ("hip", "knee")
+
+
+@dataclass(frozen=True)
+class FiveLinkParams:
+    """Controller parameters of the 5-link; defaults are the thesis's Table 3.2 where it walks.
+
+    Thesis values that were changed (why: ``docs/thesis-notes.md``):
+
+    * ``c_sw`` 20 Nm/rad and ``d_sw`` 3 Nm s/rad: thesis ``c_sw = 10`` with damping 1
+      (underdamped, 5-12 degrees of touchdown overshoot).
+    * ``pitch_ref`` -0.09 rad: the thesis states no pitch reference for the 5-link, but its
+      trunk band [-0.095, -0.085] rad is what this lean reproduces; with 0 it does not walk.
+    * damping signs: the thesis's ``+k_d Ldot`` and ``+thetadot`` are made to damp.
+
+    Additions the thesis does not have: double support (``trailing_timeout``), the swing-rule
+    gap fix (``extend_lead``), the stance rest-length floor at touchdown
+    (``touchdown_preload``), contact debouncing and the feasible-set margin.
+    """
+
+    k: float = 7500.0  # virtual leg stiffness, N/m (thesis)
+    k_d: float = 100.0  # virtual leg damping, N s/m (thesis)
+    rest_length: float = 0.37  # L0, m (thesis)
+    c: float = 10.0  # FDC pitch gain (thesis)
+    d: float = 1.0  # FDC pitch-rate gain, s (thesis)
+    c_sw: float = 20.0  # swing angle gain, Nm/rad (thesis 10)
+    d_sw: float = 3.0  # swing angle damping, Nm s/rad (thesis 1, sign as a damper)
+    mu: float = 0.5  # VBLA (thesis)
+    pitch_ref: float = -0.09  # trunk pitch target, rad (not in the thesis for the 5-link)
+    retracted_fraction: float = 0.8  # L_d = 0.8 L0 while retracted (thesis)
+    extend_angle: float = math.pi / 18  # extend once psi_sw > pi/18 (thesis) ...
+    extend_lead: float = 0.1  # ... or once within this of the VBLA target, rad (gap fix)
+    touchdown_preload: float = 0.0  # stance rest length >= touchdown length + this, m
+    friction: float | None = None  # estimated friction for the GRF cone (None: unilateral only)
+    beta_margin: float = 0.05  # keep beta this far inside the feasible set, rad
+    touch_threshold: float = 2.0  # foot touch force that counts as contact, N
+    debounce_steps: int = 3  # a contact change must persist this many control steps
+    min_swing_time: float = 0.1  # no touchdown in the first part of a swing, s
+    trailing_timeout: float = 0.25  # longest double support, s
+
+    def __post_init__(self) -> None:
+        positive = ("k", "rest_length", "c_sw", "min_swing_time", "trailing_timeout")
+        non_negative = ("k_d", "c", "d", "d_sw", "extend_lead", "touchdown_preload",
+                        "beta_margin", "touch_threshold")
+        for name in positive:
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+        for name in non_negative:
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        if not 0.0 <= self.mu <= 1.0:
+            raise ValueError(f"mu must be in [0, 1], got {self.mu!r}")
+        if not 0.0 < self.retracted_fraction <= 1.0:
+            raise ValueError(
+                f"retracted_fraction must be in (0, 1], got {self.retracted_fraction!r}")
+        if self.friction is not None and not self.friction > 0:
+            raise ValueError(f"friction must be > 0 or None, got {self.friction!r}")
+        if self.debounce_steps < 1:
+            raise ValueError(f"debounce_steps must be >= 1, got {self.debounce_steps!r}")
+
+    @classmethod
+    def field_names(cls) -> tuple[str, ...]:
+        return tuple(f.name for f in fields(cls))
+
+
+class _Leg:
+    """Per-leg controller state (FSM mode, debounce counters, timers)."""
+
+    __slots__ = ("side", "leg", "touch_adr", "mode", "contact", "count", "since",
+                 "extended", "rest", "log", "act_ids", "lo", "hi")
+
+    def __init__(self, side: str, leg: VirtualLeg, touch_adr: int, act_ids: list[int],
+                 lo: list[float], hi: list[float]) -> None:
+        self.side = side
+        self.leg = leg
+        self.touch_adr = touch_adr
+        self.act_ids = act_ids
+        self.lo = lo
+        self.hi = hi
+        self.mode = "swing"
+        self.contact = False
+        self.count = 0
+        self.since = 0.0  # time the current mode began
+        self.extended = False  # swing: past the retraction window
+        self.rest = 0.0  # stance rest length of this support phase
+        self.log = LegLog()
+
+
+class FiveLinkController:
+    """The thesis's 5-link controller: ``ctrl = controller(model, data)``.
+
+    ``mapping``: ``"jt"`` (polar Jacobian transpose) or ``"osc"`` (constrained OSC).
+    Internals for logging are in :attr:`state` (:class:`~controllers.laws.ControllerState`).
+    """
+
+    robot = ROBOT
+
+    def __init__(self, model: mujoco.MjModel, params: FiveLinkParams | None = None,
+                 mapping: str = "jt") -> None:
+        if params is not None and not isinstance(params, FiveLinkParams):
+            raise ValueError(
+                f"params must be a FiveLinkParams or None, got {type(params).__name__}")
+        self.params = params if params is not None else FiveLinkParams()
+        self.mapping = check_mapping(mapping)
+        self.nu = model.nu
+        self.trunk = model.body("trunk").id
+        self.pitch_qpos = int(model.joint("rooty").qposadr[0])
+        self.pitch_dof = int(model.joint("rooty").dofadr[0])
+        self.gravity = float(-model.opt.gravity[2])
+        self.dt = float(model.opt.timestep)
+        legs = []
+        for side in SIDES:
+            joints = [f"{side}_{j}" for j in _LEG_JOINTS]
+            leg = VirtualLeg(model, "hip", f"{side}_foot", joints)
+            act_ids = [_actuator_of(model, j) for j in joints]
+            lo = [float(model.actuator_ctrlrange[a, 0]) for a in act_ids]
+            hi = [float(model.actuator_ctrlrange[a, 1]) for a in act_ids]
+            touch = model.sensor(f"{side}_foot_touch")
+            legs.append(_Leg(side, leg, int(touch.adr[0]), act_ids, lo, hi))
+        self.legs: tuple[_Leg, _Leg] = (legs[0], legs[1])
+        act_dofs = [d for leg in self.legs for d in leg.leg.joint_dofs]
+        self.osc = OperationalSpaceMapping(model, act_dofs) if mapping == "osc" else None
+        self._act_order = [a for leg in self.legs for a in leg.act_ids]
+        self._jac_c = np.zeros((3, model.nv))
+        self.ctrl = np.zeros(model.nu)
+        self.state = ControllerState(legs={leg.side: leg.log for leg in self.legs})
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the gait state; the next call picks the stance leg from the feet's heights."""
+        self._started = False
+        for leg in self.legs:
+            leg.mode = "swing"
+            leg.contact = False
+            leg.count = 0
+            leg.since = 0.0
+            leg.extended = False
+            leg.rest = self.params.rest_length
+        st = self.state
+        st.time = 0.0
+        st.stance = None
+        st.double_support = False
+        st.steps = 0
+        self.ctrl[:] = 0.0
+
+    # --- per step ------------------------------------------------------------------------------
+    def __call__(self, model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
+        p = self.params
+        t = float(data.time)
+        for leg in self.legs:
+            leg.leg.update(model, data)
+            self._debounce(leg, float(data.sensordata[leg.touch_adr]) > p.touch_threshold)
+        if not self._started:
+            self._start(t)
+        mujoco.mj_subtreeVel(model, data)
+        vel = data.subtree_linvel[self.trunk].tolist()
+        com = data.subtree_com[self.trunk].tolist()
+        vx, vz = vel[0], vel[2]
+        pitch = float(data.qpos[self.pitch_qpos])
+        pitch_rate = float(data.qvel[self.pitch_dof])
+        alpha_d = vbla_touchdown_angle(vx, vz, p.mu, p.rest_length, self.gravity)
+        self._transitions(t)
+
+        for leg in self.legs:
+            vl = leg.leg
+            log = leg.log
+            beta = 0.0
+            if leg.mode == "stance":
+                target = leg.rest
+                radial = spring_damper(p.k, p.k_d, target, vl.length, vl.length_rate)
+                gamma_com = math.atan2(com[2] - vl.end_z, com[0] - vl.end_x)
+                eta = vl.angle - gamma_com
+                beta_tilde = force_direction(pitch - p.pitch_ref, pitch_rate, p.c, p.d)
+                beta = clip_beta(eta + beta_tilde, vl.angle, p.friction, p.beta_margin)
+                tangential = grf_polar(radial, beta)
+            elif leg.mode == "trailing":
+                target = leg.rest
+                radial = spring_damper(p.k, p.k_d, target, vl.length, vl.length_rate)
+                tangential = 0.0
+            else:
+                psi = vl.angle - HALF_PI
+                if not leg.extended and psi > min(p.extend_angle,
+                                                  alpha_d - HALF_PI - p.extend_lead):
+                    leg.extended = True  # hysteresis: stay extended until touchdown
+                target = (p.rest_length if leg.extended else
+                          retraction_five_link(psi, p.rest_length, p.retracted_fraction,
+                                               p.extend_angle))
+                radial = spring_damper(p.k, p.k_d, target, vl.length, vl.length_rate,
+                                       unilateral=False)
+                tau_alpha = swing_angle_pd(alpha_d, vl.angle, vl.angle_rate, p.c_sw, p.d_sw)
+                tangential = tau_alpha / vl.length
+            fx, fz = polar_to_world(vl.angle, radial, tangential)
+            log.mode = leg.mode
+            log.contact = leg.contact
+            log.length = vl.length
+            log.angle = vl.angle
+            log.length_rate = vl.length_rate
+            log.angle_rate = vl.angle_rate
+            log.length_target = target
+            log.force_radial = radial
+            log.force_tangential = tangential
+            log.force_x = fx
+            log.force_z = fz
+            log.beta = beta
+
+        ctrl = self.ctrl
+        if self.osc is None:
+            for leg in self.legs:
+                log = leg.log
+                taus = leg.leg.joint_torques(log.force_radial, log.force_tangential * log.length)
+                for a, tau, lo, hi in zip(leg.act_ids, taus, leg.lo, leg.hi, strict=True):
+                    ctrl[a] = lo if tau < lo else hi if tau > hi else tau
+        else:
+            self._osc(model, data)
+
+        st = self.state
+        st.time = t
+        st.touchdown_angle = alpha_d
+        st.pitch = pitch
+        st.pitch_rate = pitch_rate
+        st.com_vx = vx
+        st.com_vz = vz
+        return ctrl
+
+    def _osc(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
+        assert self.osc is not None
+        jac = np.vstack([leg.leg.cartesian_jacobian() for leg in self.legs])
+        force = np.array([f for leg in self.legs for f in (leg.log.force_x, leg.log.force_z)])
+        rows = []
+        for leg in self.legs:
+            if leg.mode != "swing":
+                mujoco.mj_jacSite(model, data, self._jac_c, None, leg.leg.end_site)
+                rows.append(self._jac_c[[0, 2]].copy())
+        constraint = np.vstack(rows) if rows else None
+        taus = self.osc.actuator_torques(model, data, jac, force, constraint)
+        lo = [v for leg in self.legs for v in leg.lo]
+        hi = [v for leg in self.legs for v in leg.hi]
+        for a, tau, lo_a, hi_a in zip(self._act_order, taus.tolist(), lo, hi, strict=True):
+            self.ctrl[a] = min(max(tau, lo_a), hi_a)
+
+    def _debounce(self, leg: _Leg, raw: bool) -> None:
+        if raw == leg.contact:
+            leg.count = 0
+            return
+        leg.count += 1
+        if leg.count >= self.params.debounce_steps:
+            leg.contact = raw
+            leg.count = 0
+
+    def _start(self, t: float) -> None:
+        """First call: the lower foot (larger hip-to-foot height) is the stance foot."""
+        left, right = self.legs
+        stance, swing = (left, right) if left.leg.dz >= right.leg.dz else (right, left)
+        stance.mode = "stance"
+        stance.contact = True
+        stance.rest = max(self.params.rest_length,
+                          stance.leg.length + self.params.touchdown_preload)
+        stance.since = t
+        swing.mode = "swing"
+        swing.since = t
+        swing.extended = False
+        self.state.stance = stance.side
+        self._started = True
+
+    def _transitions(self, t: float) -> None:
+        p = self.params
+        st = self.state
+        for leg in self.legs:
+            if leg.mode == "trailing":
+                force = p.k * (leg.rest - leg.leg.length) - p.k_d * leg.leg.length_rate
+                if force <= 0.0 or not leg.contact or t - leg.since > p.trailing_timeout:
+                    self._begin_swing(leg, t)
+        for leg in self.legs:
+            if (leg.mode == "swing" and leg.contact and t - leg.since >= p.min_swing_time
+                    and leg.leg.angle > HALF_PI):
+                other = self.legs[1] if leg is self.legs[0] else self.legs[0]
+                if other.mode == "stance":
+                    if other.contact:
+                        other.mode = "trailing"
+                        other.since = t
+                    else:
+                        self._begin_swing(other, t)
+                leg.mode = "stance"
+                leg.since = t
+                leg.rest = max(p.rest_length, leg.leg.length + p.touchdown_preload)
+                st.stance = leg.side
+                st.steps += 1
+        st.double_support = any(leg.mode == "trailing" for leg in self.legs)
+
+    def _begin_swing(self, leg: _Leg, t: float) -> None:
+        leg.mode = "swing"
+        leg.since = t
+        leg.extended = False
+
+
+def _actuator_of(model: mujoco.MjModel, joint: str) -> int:
+    """Id of the actuator driving ``joint`` (resolved once, by the joint it transmits to)."""
+    jid = model.joint(joint).id
+    for a in range(model.nu):
+        if (int(model.actuator_trntype[a]) == mujoco.mjtTrn.mjTRN_JOINT
+                and int(model.actuator_trnid[a, 0]) == jid):
+            return a
+    raise ValueError(f"no actuator drives joint {joint!r}")
+
+
+# --- initial state -------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class InitialStateDistribution:
+    """Where :func:`set_initial_state` draws a start, mid-stride on a nominal gait.
+
+    Single support with the stance foot on the ground: stance leg angle from the vertical
+    ``psi_st`` (+: foot ahead) and length ``L_st``; swing leg retracted (``L_sw``) at
+    ``psi_sw``; trunk pitch about the controller's lean; forward speed; all uniform in the
+    given ranges, plus Gaussian noise of the given std on vertical speed, pitch rate and the
+    swing joints' rates. The stance joints' rates follow from holding the stance foot still.
+    """
+
+    speed: tuple[float, float] = (0.5, 0.9)  # m/s
+    psi_stance: tuple[float, float] = (-0.08, 0.08)  # rad
+    length_stance: tuple[float, float] = (0.345, 0.365)  # m
+    psi_swing: tuple[float, float] = (-0.3, 0.0)  # rad
+    length_swing: tuple[float, float] = (0.28, 0.31)  # m
+    pitch: tuple[float, float] = (-0.14, -0.04)  # rad
+    vz_std: float = 0.05  # m/s
+    pitch_rate_std: float = 0.2  # rad/s
+    swing_rate_mean: float = 2.0  # swing hip rate, rad/s (swinging forward)
+    swing_rate_std: float = 0.5  # rad/s, on the swing hip and knee
+
+
+NOMINAL_START = InitialStateDistribution()
+
+
+def set_initial_state(model: mujoco.MjModel, data: mujoco.MjData, rng: np.random.Generator,
+                      *, ground_height: float = 0.0, stance: str | None = None,
+                      distribution: InitialStateDistribution = NOMINAL_START) -> str:
+    """Put the 5-link mid-stride on a nominal gait, drawn from ``distribution`` with ``rng``.
+
+    The hip is at x = 0; the stance foot rests on ground at ``ground_height`` (the flat start
+    of every terrain). ``stance`` picks the stance side (None: drawn). Runs ``mj_forward`` and
+    returns the stance side.
+    """
+    if stance is None:
+        stance = SIDES[int(rng.integers(2))]
+    if stance not in SIDES:
+        raise ValueError(f"unknown stance side {stance!r}; valid choices: {list(SIDES)}")
+    swing = SIDES[1 - SIDES.index(stance)]
+    dist = distribution
+
+    def uniform(bounds: tuple[float, float]) -> float:
+        return float(rng.uniform(bounds[0], bounds[1]))
+
+    speed = uniform(dist.speed)
+    psi_st = uniform(dist.psi_stance)
+    l_st = uniform(dist.length_stance)
+    psi_sw = uniform(dist.psi_swing)
+    l_sw = uniform(dist.length_swing)
+    pitch = uniform(dist.pitch)
+    vz = float(rng.normal(0.0, dist.vz_std))
+    pitch_rate = float(rng.normal(0.0, dist.pitch_rate_std))
+    swing_hip_rate = float(rng.normal(dist.swing_rate_mean, dist.swing_rate_std))
+    swing_knee_rate = float(rng.normal(0.0, dist.swing_rate_std))
+
+    mujoco.mj_resetData(model, data)
+    femur = _link_length(model, f"{stance}_shin")
+    foot_geom = model.geom(f"{stance}_foot")
+    radius = float(foot_geom.size[0])
+    qpos = data.qpos
+    # The root slide joints are offsets from the trunk body's position in the MJCF.
+    body = model.body("trunk").pos
+    qpos[model.joint("rootx").qposadr[0]] = -float(body[0])
+    hip_z = ground_height + radius + l_st * math.cos(psi_st)
+    qpos[model.joint("rootz").qposadr[0]] = hip_z - float(body[2])
+    qpos[model.joint("rooty").qposadr[0]] = pitch
+    for side, psi, length in ((stance, psi_st, l_st), (swing, psi_sw, l_sw)):
+        hip, knee = _leg_ik(psi, length, femur, pitch)
+        qpos[model.joint(f"{side}_hip").qposadr[0]] = hip
+        qpos[model.joint(f"{side}_knee").qposadr[0]] = knee
+    qvel = data.qvel
+    qvel[model.joint("rootx").dofadr[0]] = speed
+    qvel[model.joint("rootz").dofadr[0]] = vz
+    qvel[model.joint("rooty").dofadr[0]] = pitch_rate
+    qvel[model.joint(f"{swing}_hip").dofadr[0]] = swing_hip_rate
+    qvel[model.joint(f"{swing}_knee").dofadr[0]] = swing_knee_rate
+    mujoco.mj_forward(model, data)
+    # Stance joint rates that keep the stance foot still: J_leg qdot_leg = -J_rest qdot_rest.
+    jac = np.zeros((3, model.nv))
+    mujoco.mj_jacSite(model, data, jac, None, model.site(f"{stance}_foot").id)
+    leg_dofs = [int(model.joint(f"{stance}_{j}").dofadr[0]) for j in _LEG_JOINTS]
+    planar = jac[[0, 2]]
+    rest = planar @ qvel - planar[:, leg_dofs] @ qvel[leg_dofs]
+    qvel[leg_dofs] = np.linalg.solve(planar[:, leg_dofs], -rest)
+    mujoco.mj_forward(model, data)
+    return stance
+
+
+def _link_length(model: mujoco.MjModel, child_body: str) -> float:
+    """Femur length = offset of the shin body from the femur (equal femur and shin)."""
+    return float(np.linalg.norm(model.body(child_body).pos))
+
+
+def _leg_ik(psi: float, length: float, link: float, pitch: float) -> tuple[float, float]:
+    """Hip and knee angles placing the foot at ``length`` from the hip, ``psi`` from the
+    downward vertical (+: forward), for two equal links of ``link`` and trunk ``pitch``."""
+    ratio = min(1.0, length / (2.0 * link))
+    half_bend = math.acos(ratio)
+    knee = -2.0 * half_bend
+    femur_abs = psi + half_bend
+    return femur_abs - pitch, knee
