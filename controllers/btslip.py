@@ -60,6 +60,7 @@ __all__ = [
     "parameter_jacobian",
     "nontrivial_eigenvalues",
     "tan_beta_vpp",
+    "leg_geometry",
     "grf_trunk_moment",
 ]
 
@@ -418,6 +419,9 @@ class SimResult:
     """(N, 6) states at the solver steps (or ``max_step`` spacing)."""
     n_stance: np.ndarray
     """(N,) number of legs on the ground."""
+    seg: np.ndarray
+    """(N,) index into ``stance_sets`` of the feet on the ground at each sample."""
+    stance_sets: list[list[tuple[int, float, float]]]
     events: list[EventRecord]
     feet: list[tuple[int, float, float, float]]
     """(leg, x_foot, y_foot, t_touchdown) for every foothold, in order."""
@@ -485,13 +489,17 @@ def simulate(
     record: bool = True,
     max_phases: int = 100000,
     t0: float = 0.0,
+    allow_flight: bool = True,
+    method: str = "DOP853",
 ) -> SimResult:
     """Integrate the hybrid BTSLIP from ``X0`` with the feet ``stance = [(leg, x_f, y_f), ...]``.
 
     Phases end exactly at events located by ``solve_ivp``. ``stop`` ends the run at the
     ``n_stop``-th VLO / mid double-support section / touchdown instead of at ``t_end``.
     Failure ("fall") is CoM height <= ground, forward speed <= 0, trunk tilted 90 deg from
-    upright, a leg collapsed to 5 % of L0, or both feet off the ground (flight, not walking).
+    upright, or a leg collapsed to 5 % of L0. A flight phase (both feet off the ground, e.g. under
+    an upward push) is ballistic and ends when the swing leg lands; ``allow_flight=False`` counts
+    it as a failure instead.
     """
     if stop not in _STOPS:
         raise ValueError(f"stop must be one of {_STOPS}, got {stop!r}")
@@ -509,9 +517,13 @@ def simulate(
     ts: list[np.ndarray] = [np.array([t0])]
     Xs: list[np.ndarray] = [np.asarray(X0, dtype=float)[None, :]]
     ns: list[np.ndarray] = [np.array([len(feet)])]
+    segs: list[np.ndarray] = [np.array([0])]
+    stance_sets: list[list[tuple[int, float, float]]] = [list(feet)]
     X = np.asarray(X0, dtype=float).copy()
     t = float(t0)
     vlo_done = False  # one VLO per single-support phase
+    last_off = 1 - feet[0][0]
+    landed_from_flight = False  # the other leg is then still behind: no immediate touchdown
     counts = {"vlo": 0, "ds_mid": 0, "touchdown": 0}
     breaks = sorted({b for ps in pushes for b in (ps.t0, ps.t0 + ps.duration)})
 
@@ -528,6 +540,8 @@ def simulate(
             t=np.concatenate(ts),
             X=np.concatenate(Xs),
             n_stance=np.concatenate(ns),
+            seg=np.concatenate(segs),
+            stance_sets=stance_sets,
             events=events,
             feet=foot_log,
             fell=fell,
@@ -579,9 +593,9 @@ def simulate(
             add(takeoff, 1, "takeoff", leg)
             add(collapse, -1, "fall:leg_collapsed", leg)
 
-        if len(cur_feet) == 1:
-            st_leg, st_xf, _ = cur_feet[0]
-            sw_leg = 1 - st_leg
+        if len(cur_feet) <= 1:
+            # single support, or a flight phase in which the leg that did not lift off last lands
+            sw_leg = 1 - cur_feet[0][0] if cur_feet else 1 - last_off
 
             def touchdown(_t: float, Z: np.ndarray) -> float:
                 a = controller.attack_angle(Z)
@@ -592,7 +606,7 @@ def simulate(
             g0 = touchdown(t, X)
             dZ = np.asarray(rhs(t, X))
             g1 = touchdown(t, X + 1e-7 * dZ)
-            if g0 < 1e-10 and g1 < g0:
+            if g0 < 1e-10 and g1 < g0 and not landed_from_flight:
                 # the swing foot is at or under the ground and the hip still sinks: it lands at once
                 a = controller.attack_angle(X)
                 xh = X[0] - r_h * math.cos(X[2])
@@ -605,7 +619,8 @@ def simulate(
                     return finish(False, "stop")
                 continue
             add(touchdown, -1, "touchdown", sw_leg)
-            if not vlo_done:
+            if cur_feet and not vlo_done:
+                st_leg, st_xf = cur_feet[0][0], cur_feet[0][1]
                 add(lambda _t, Z: (Z[0] - r_h * math.cos(Z[2])) - st_xf, 1, "vlo", st_leg)
         else:
             xm = 0.5 * (cur_feet[0][1] + cur_feet[1][1])
@@ -621,7 +636,7 @@ def simulate(
             rhs,
             (t, seg_end),
             X,
-            method="DOP853",
+            method=method,
             rtol=rtol,
             atol=atol,
             events=evs,
@@ -633,6 +648,9 @@ def simulate(
             ts.append(sol.t[1:])
             Xs.append(sol.y[:, 1:].T)
             ns.append(np.full(sol.t.size - 1, len(cur_feet)))
+            if stance_sets[-1] != cur_feet:
+                stance_sets.append(list(cur_feet))
+            segs.append(np.full(sol.t.size - 1, len(stance_sets) - 1))
         # pick the earliest terminal event
         hit = None
         for i, te in enumerate(sol.t_events):
@@ -648,6 +666,7 @@ def simulate(
             ts.append(np.array([t]))
             Xs.append(X[None, :])
             ns.append(np.array([len(cur_feet)]))
+            segs.append(np.array([len(stance_sets) - 1]))
         kind, leg = kinds[i]
         if kind.startswith("fall"):
             events.append(EventRecord(t, "fall", leg, tuple(X), kind[5:]))
@@ -655,7 +674,9 @@ def simulate(
         if kind == "takeoff":
             feet = [f for f in cur_feet if f[0] != leg]
             events.append(EventRecord(t, "takeoff", leg, tuple(X)))
-            if not feet:
+            last_off = leg
+            landed_from_flight = False
+            if not feet and not allow_flight:
                 events.append(EventRecord(t, "fall", leg, tuple(X), "flight"))
                 return finish(True, "flight")
             vlo_done = False
@@ -665,6 +686,7 @@ def simulate(
             yh = X[1] - r_h * math.sin(X[2])
             feet = cur_feet + [(leg, xh + L0 * math.cos(a), yh - L0 * math.sin(a))]
             foot_log.append((*feet[-1], t))
+            landed_from_flight = not cur_feet
             events.append(EventRecord(t, "touchdown", leg, tuple(X)))
             counts["touchdown"] += 1
             if stop == "touchdown" and counts["touchdown"] >= n_stop:
