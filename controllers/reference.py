@@ -1,0 +1,78 @@
+"""``ReferenceController``: one front for the 5-link and 7-link reference controllers.
+
+Both robots' controllers share a call shape: ``Controller(model, params=None, mapping="jt")``,
+``reset()`` and ``controller(model, data) -> ctrl`` (actuator controls, clipped to the ctrl
+ranges), with their logged internals in ``controller.state``
+(:class:`~controllers.laws.ControllerState`: FSM mode per leg, desired GRF, virtual leg length and
+angle, touchdown angle, stance side). Each robot's module also has
+``set_initial_state(model, data, rng, ...)`` placing the robot mid-stride on a nominal gait.
+The 7-link module is imported on first use, so the 5-link works without it.
+"""
+
+from __future__ import annotations
+
+import importlib
+from types import ModuleType
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from .laws import ControllerState
+from .mapping import MAPPINGS, check_mapping
+
+__all__ = ["MAPPINGS", "ROBOTS", "ReferenceController", "default_params", "set_initial_state"]
+
+# robot -> (module, controller class, parameter class)
+_IMPLEMENTATIONS: dict[str, tuple[str, str, str]] = {
+    "five_link": ("five_link", "FiveLinkController", "FiveLinkParams"),
+    "seven_link": ("seven_link", "SevenLinkController", "SevenLinkParams"),
+}
+ROBOTS: tuple[str, ...] = tuple(_IMPLEMENTATIONS)
+
+
+def _module(robot: str) -> ModuleType:
+    if robot not in _IMPLEMENTATIONS:
+        raise ValueError(f"unknown robot {robot!r}; valid choices: {list(ROBOTS)}")
+    return importlib.import_module(f"{__package__}.{_IMPLEMENTATIONS[robot][0]}")
+
+
+def default_params(robot: str) -> Any:
+    """The robot's default (thesis-based) parameter dataclass instance."""
+    return getattr(_module(robot), _IMPLEMENTATIONS[robot][2])()
+
+
+def set_initial_state(model: mujoco.MjModel, data: mujoco.MjData, robot: str,
+                      rng: np.random.Generator, **kwargs: Any) -> str:
+    """Dispatch to ``<robot module>.set_initial_state``; returns the stance side."""
+    return str(_module(robot).set_initial_state(model, data, rng, **kwargs))
+
+
+class ReferenceController:
+    """The thesis's hierarchical controller for ``robot`` ("five_link" or "seven_link").
+
+    ``params``: the robot's parameter dataclass (None: defaults); ``mapping``: "jt" or "osc".
+    """
+
+    def __init__(self, model: mujoco.MjModel, robot: str, params: Any = None,
+                 mapping: str = "jt") -> None:
+        module = _module(robot)
+        check_mapping(mapping)
+        cls = getattr(module, _IMPLEMENTATIONS[robot][1])
+        self.robot = robot
+        self.mapping = mapping
+        self.impl = cls(model, params, mapping)
+
+    @property
+    def params(self) -> Any:
+        return self.impl.params
+
+    @property
+    def state(self) -> ControllerState:
+        return self.impl.state
+
+    def reset(self) -> None:
+        self.impl.reset()
+
+    def __call__(self, model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
+        return self.impl(model, data)
