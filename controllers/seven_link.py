@@ -1,0 +1,531 @@
+"""Reference controller of the 7-link flat-foot biped (thesis chapter 4), as it walks in MuJoCo.
+
+Two virtual springy legs hip -> ankle (:class:`~controllers.legs.VirtualLeg`) and a per-leg
+finite state machine (:mod:`controllers.fsm`) fed by the heel and toe touch sensors. By phase:
+
+``loading`` / ``stance`` / ``push_off``
+    spring-damper axial force ``F_r = k (L0 - L) - k_d Ldot >= 0`` and force-direction control
+    of the GRF (``beta = eta + beta_tilde``, ``beta_tilde = -c (phi - phi_d) - d phidot``,
+    clipped to the feasible set). Ankle: damped (heel strike, foot flat) or push-off.
+``trailing``
+    double support (BTSLIP, SPEC §6): the old stance leg keeps its spring (axial force only)
+    and its push-off after the other heel strikes, until its force reaches zero, its foot lifts
+    or 0.25 s pass.
+``lift_off`` / ``swing``
+    VBLA touchdown angle (mu = 0.6), PD on the virtual leg angle, spring-damper on the leg
+    length towards the thesis's cosine retraction profile ``L_d(psi_tilde)``; ankle held at
+    ``q_a^sw``.
+
+Ankle laws (interpretation of the printed ones, docs/thesis-notes-seven-link.md):
+heel strike and foot flat ``u = -d_a qdot``; push-off ``u = k_a (q_p - q) - d_a qdot``; swing
+``u = -k_a (q - q_sw) - d_a qdot``, with ``d_a = k_a / 10``.
+
+Hip and knee torques come from the polar Jacobian transpose (``"jt"``) or constrained
+operational-space control (``"osc"``, hip and knee only; the ankles keep their own laws); all
+torques are clipped to the actuator ranges.
+
+Loop order: ``mj_step1``, controller, ``mj_step2`` (the controller calls ``mj_subtreeVel``
+itself). Contacts come from the touch sensors, i.e. from the last ``mj_step2``/``mj_forward``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+
+import mujoco
+import numpy as np
+
+from .fsm import STANCE_PHASES, FSMParams, GaitFSM, Phase
+from .laws import (
+    HALF_PI,
+    ControllerState,
+    LegLog,
+    clip_beta,
+    force_direction,
+    grf_polar,
+    polar_to_world,
+    retraction_seven_link,
+    spring_damper,
+    swing_angle_pd,
+    vbla_touchdown_angle,
+)
+from .legs import VirtualLeg
+from .mapping import OperationalSpaceMapping, check_mapping
+
+__all__ = [
+    "InitialStateDistribution",
+    "NOMINAL_START",
+    "SevenLinkController",
+    "SevenLinkLegLog",
+    "SevenLinkParams",
+    "SevenLinkState",
+    "set_initial_state",
+]
+
+ROBOT = "seven_link"
+SIDES = ("left", "right")
+_LEG_JOINTS = ("hip", "knee")  # driven by the virtual-leg forces; the ankle has its own laws
+
+
+@dataclass(frozen=True)
+class SevenLinkParams:
+    """Controller parameters of the 7-link; defaults are the thesis's Table 4.3 where it walks.
+
+    Thesis values that were changed (why: ``docs/thesis-notes-seven-link.md``):
+
+    * ``c_sw`` 60 Nm/rad, ``d_sw`` 12 Nm s/rad: the thesis uses ``c = 10`` and ``+psidot``
+      (gain 1) for the swing leg, ~10 Nm/rad on a 9 kg leg: it cannot swing it in 0.4 s.
+    * damping signs: the thesis's ``+k_d Ldot`` (stance) and ``+psidot`` (swing) are made to
+      damp; the printed ankle laws are read as PDs towards ``q_a^p`` and ``q_a^sw``.
+
+    Additions the thesis does not have: double support and the touchdown rules (``fsm``),
+    ``stance_preload``, the contact threshold and the feasible-set margin.
+    """
+
+    k: float = 15000.0  # virtual leg stiffness, N/m (thesis)
+    k_d: float = 150.0  # virtual leg damping, N s/m (thesis)
+    rest_length: float = 0.55  # L0, hip -> ankle, m (thesis)
+    c: float = 10.0  # FDC pitch gain (thesis)
+    d: float = 1.0  # FDC pitch-rate gain, s (thesis)
+    mu: float = 0.6  # VBLA (thesis)
+    k_a: float = 15.0  # ankle gain, Nm/rad (thesis; printed unit N/m)
+    ankle_damping: float = 1.5  # d_a = k_a / 10, Nm s/rad (thesis)
+    max_retraction: float = 0.2  # Delta L_d as a fraction of L0 (thesis 0.2 L0)
+    retraction_window: float = math.pi / 3  # Delta psi, rad (thesis)
+    trunk_angle: float = -math.pi / 40  # psi_tilde_d = phi_d, desired trunk pitch, rad (thesis)
+    swing_ankle: float = math.pi / 6  # q_a^sw, rad (thesis)
+    push_off_ankle: float = -math.pi / 9  # q_a^p, rad (thesis)
+    c_sw: float = 60.0  # swing angle gain, Nm/rad (thesis 10, the FDC's c)
+    d_sw: float = 12.0  # swing angle damping, Nm s/rad (thesis 1)
+    swing_length_damping: float = 150.0  # k / 100, N s/m (thesis)
+    stance_preload: float = 0.0  # stance rest length >= touchdown length + this, m
+    friction: float | None = None  # estimated friction for the GRF cone (None: unilateral)
+    beta_margin: float = 0.05  # keep beta this far inside the feasible set, rad
+    touch_threshold: float = 1.0  # heel/toe touch force that counts as contact, N
+    fsm: FSMParams = field(default_factory=FSMParams)
+
+    def __post_init__(self) -> None:
+        positive = ("k", "rest_length", "c_sw", "retraction_window")
+        non_negative = ("k_d", "c", "d", "k_a", "ankle_damping", "d_sw", "swing_length_damping",
+                        "stance_preload", "beta_margin", "touch_threshold")
+        for name in positive:
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+        for name in non_negative:
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        for name in ("trunk_angle", "swing_ankle", "push_off_ankle"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and abs(value) < HALF_PI):
+                raise ValueError(f"{name} must be a number in (-pi/2, pi/2) rad, got {value!r}")
+        if not 0.0 <= self.mu <= 1.0:
+            raise ValueError(f"mu must be in [0, 1], got {self.mu!r}")
+        if not 0.0 <= self.max_retraction < 0.8:
+            raise ValueError(f"max_retraction must be in [0, 0.8), got {self.max_retraction!r}")
+        if self.friction is not None and not self.friction > 0:
+            raise ValueError(f"friction must be > 0 or None, got {self.friction!r}")
+        if not isinstance(self.fsm, FSMParams):
+            raise ValueError(f"fsm must be an FSMParams, got {type(self.fsm).__name__}")
+
+    @classmethod
+    def field_names(cls) -> tuple[str, ...]:
+        return tuple(f.name for f in fields(cls))
+
+
+@dataclass
+class SevenLinkLegLog(LegLog):
+    """:class:`~controllers.laws.LegLog` plus the 7-link's foot and ankle."""
+
+    foot: str = "toe_off"  # debounced foot condition (controllers.fsm.FootCondition)
+    heel: bool = False  # debounced heel contact
+    toe: bool = False  # debounced toe contact
+    ankle_torque: float = 0.0  # commanded ankle torque before clipping, Nm
+
+
+@dataclass
+class SevenLinkState(ControllerState):
+    """:class:`~controllers.laws.ControllerState` plus the thesis's gait state S1-S4."""
+
+    thesis_state: int = 0  # 1-4 (0: outside the thesis cycle)
+
+
+class _Leg:
+    """Per-leg wiring (ids resolved once) and per-support-phase memory."""
+
+    __slots__ = ("side", "leg", "heel_adr", "toe_adr", "toe_site", "ankle_qpos", "ankle_dof",
+                 "act_ids", "lo", "hi", "ankle_act", "ankle_lo", "ankle_hi", "rest", "log")
+
+    def __init__(self, model: mujoco.MjModel, side: str) -> None:
+        joints = [f"{side}_{j}" for j in _LEG_JOINTS]
+        self.side = side
+        self.leg = VirtualLeg(model, "hip", f"{side}_ankle", joints)
+        self.heel_adr = int(model.sensor(f"{side}_heel_touch").adr[0])
+        self.toe_adr = int(model.sensor(f"{side}_toe_touch").adr[0])
+        self.toe_site = model.site(f"{side}_toe").id
+        ankle = model.joint(f"{side}_ankle")
+        self.ankle_qpos = int(ankle.qposadr[0])
+        self.ankle_dof = int(ankle.dofadr[0])
+        self.act_ids = [_actuator_of(model, j) for j in joints]
+        self.lo = [float(model.actuator_ctrlrange[a, 0]) for a in self.act_ids]
+        self.hi = [float(model.actuator_ctrlrange[a, 1]) for a in self.act_ids]
+        self.ankle_act = _actuator_of(model, f"{side}_ankle")
+        self.ankle_lo = float(model.actuator_ctrlrange[self.ankle_act, 0])
+        self.ankle_hi = float(model.actuator_ctrlrange[self.ankle_act, 1])
+        self.rest = 0.0  # stance rest length of this support phase
+        self.log = SevenLinkLegLog()
+
+
+class SevenLinkController:
+    """The thesis's 7-link controller: ``ctrl = controller(model, data)``.
+
+    ``mapping``: ``"jt"`` (polar Jacobian transpose) or ``"osc"`` (constrained OSC). The returned
+    array (actuator order, clipped to ``ctrlrange``) is reused by the next call: copy it to keep
+    it. Internals for logging are in :attr:`state` (:class:`SevenLinkState`); the FSM is
+    :attr:`fsm`.
+    """
+
+    robot = ROBOT
+
+    def __init__(self, model: mujoco.MjModel, params: SevenLinkParams | None = None,
+                 mapping: str = "jt") -> None:
+        if params is not None and not isinstance(params, SevenLinkParams):
+            raise ValueError(
+                f"params must be a SevenLinkParams or None, got {type(params).__name__}")
+        if not isinstance(model, mujoco.MjModel):
+            raise ValueError(f"model must be a mujoco.MjModel, got {type(model).__name__}")
+        self.params = params if params is not None else SevenLinkParams()
+        self.mapping = check_mapping(mapping)
+        self.nu = model.nu
+        self.trunk = model.body("trunk").id
+        self.hip_site = model.site("hip").id
+        self.pitch_qpos = int(model.joint("rooty").qposadr[0])
+        self.pitch_dof = int(model.joint("rooty").dofadr[0])
+        self.gravity = float(-model.opt.gravity[2])
+        self.dt = float(model.opt.timestep)
+        self.legs: tuple[_Leg, _Leg] = (_Leg(model, SIDES[0]), _Leg(model, SIDES[1]))
+        self.fsm = GaitFSM(self.dt, self.params.fsm)
+        act_dofs = [d for leg in self.legs for d in leg.leg.joint_dofs]
+        self.osc = OperationalSpaceMapping(model, act_dofs) if mapping == "osc" else None
+        self._jac_c = np.zeros((3, model.nv))
+        self.ctrl = np.zeros(model.nu)
+        self.state = SevenLinkState(legs={leg.side: leg.log for leg in self.legs})
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the gait state; the next call takes the lower foot as the stance foot."""
+        self._started = False
+        for leg in self.legs:
+            leg.rest = self.params.rest_length
+        st = self.state
+        st.time = 0.0
+        st.stance = None
+        st.double_support = False
+        st.steps = 0
+        st.thesis_state = 0
+        self.ctrl[:] = 0.0
+
+    def _start(self) -> None:
+        """First call: the lower ankle (larger hip-to-ankle height) is on the ground."""
+        left, right = self.legs
+        stance = 0 if left.leg.dz >= right.leg.dz else 1
+        self.fsm.reset(stance)
+        leg = self.legs[stance]
+        leg.rest = max(self.params.rest_length, leg.leg.length + self.params.stance_preload)
+        self._started = True
+
+    # --- per step ------------------------------------------------------------------------------
+    def __call__(self, model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
+        p = self.params
+        left, right = self.legs
+        vl0 = left.leg
+        vl1 = right.leg
+        vl0.update(model, data)
+        vl1.update(model, data)
+        if not self._started:
+            self._start()
+        mujoco.mj_subtreeVel(model, data)
+        vel = data.subtree_linvel[self.trunk].tolist()
+        com = data.subtree_com[self.trunk].tolist()
+        vx, vz = vel[0], vel[2]
+        com_x, com_z = com[0], com[2]
+        hip_x = float(data.site_xpos[self.hip_site, 0])
+        pitch = float(data.qpos[self.pitch_qpos])
+        pitch_rate = float(data.qvel[self.pitch_dof])
+        sensors = data.sensordata
+        thr = p.touch_threshold
+        site_xpos = data.site_xpos
+        # Double support ends when the trailing spring (its own rest length) is unloaded.
+        f0 = p.k * (left.rest - vl0.length) - p.k_d * vl0.length_rate
+        f1 = p.k * (right.rest - vl1.length) - p.k_d * vl1.length_rate
+        fsm = self.fsm
+        fsm.update(
+            (float(sensors[left.heel_adr]) > thr, float(sensors[right.heel_adr]) > thr),
+            (float(sensors[left.toe_adr]) > thr, float(sensors[right.toe_adr]) > thr),
+            (vl0.end_x > hip_x, vl1.end_x > hip_x),
+            (com_x > float(site_xpos[left.toe_site, 0]),
+             com_x > float(site_xpos[right.toe_site, 0])),
+            (f0, f1),
+        )
+        alpha_d = vbla_touchdown_angle(vx, vz, p.mu, p.rest_length, self.gravity)
+        beta_tilde = force_direction(pitch - p.trunk_angle, pitch_rate, p.c, p.d)
+        k_a = p.k_a
+        d_a = p.ankle_damping
+        qpos = data.qpos
+        qvel = data.qvel
+        for leg, lfsm in zip(self.legs, fsm.legs, strict=True):
+            vl = leg.leg
+            log = leg.log
+            phase = lfsm.phase
+            beta = 0.0
+            q_a = float(qpos[leg.ankle_qpos])
+            qd_a = float(qvel[leg.ankle_dof])
+            if lfsm.struck:
+                # A landing on a crest leaves the leg longer than L0: keep it springy.
+                leg.rest = max(p.rest_length, vl.length + p.stance_preload)
+            if phase in STANCE_PHASES:
+                target = leg.rest
+                radial = spring_damper(p.k, p.k_d, target, vl.length, vl.length_rate)
+                gamma_com = math.atan2(com_z - vl.end_z, com_x - vl.end_x)
+                beta = clip_beta(vl.angle - gamma_com + beta_tilde, vl.angle, p.friction,
+                                 p.beta_margin)
+                tangential = grf_polar(radial, beta)
+                if phase is Phase.PUSH_OFF:
+                    ankle = k_a * (p.push_off_ankle - q_a) - d_a * qd_a
+                else:  # heel-strike and foot-flat damping
+                    ankle = -d_a * qd_a
+            elif phase is Phase.TRAILING:
+                target = leg.rest
+                radial = spring_damper(p.k, p.k_d, target, vl.length, vl.length_rate)
+                tangential = 0.0
+                ankle = k_a * (p.push_off_ankle - q_a) - d_a * qd_a
+            else:  # SWING, LIFT_OFF
+                target, target_rate = self._retraction(vl.angle, vl.angle_rate)
+                radial = (p.k * (target - vl.length)
+                          + p.swing_length_damping * (target_rate - vl.length_rate))
+                tau_alpha = swing_angle_pd(alpha_d, vl.angle, vl.angle_rate, p.c_sw, p.d_sw)
+                tangential = tau_alpha / vl.length
+                ankle = -k_a * (q_a - p.swing_ankle) - d_a * qd_a
+            fx, fz = polar_to_world(vl.angle, radial, tangential)
+            log.mode = phase.value
+            log.foot = lfsm.foot.value
+            log.heel = lfsm.heel.value
+            log.toe = lfsm.toe.value
+            log.contact = log.heel or log.toe
+            log.length = vl.length
+            log.angle = vl.angle
+            log.length_rate = vl.length_rate
+            log.angle_rate = vl.angle_rate
+            log.length_target = target
+            log.force_radial = radial
+            log.force_tangential = tangential
+            log.force_x = fx
+            log.force_z = fz
+            log.beta = beta
+            log.ankle_torque = ankle
+
+        ctrl = self.ctrl
+        if self.osc is None:
+            for leg in self.legs:
+                log = leg.log
+                taus = leg.leg.joint_torques(log.force_radial, log.force_tangential * log.length)
+                for a, tau, lo, hi in zip(leg.act_ids, taus, leg.lo, leg.hi, strict=True):
+                    ctrl[a] = lo if tau < lo else hi if tau > hi else tau
+        else:
+            self._osc(model, data)
+        for leg in self.legs:
+            u = leg.log.ankle_torque
+            ctrl[leg.ankle_act] = (leg.ankle_lo if u < leg.ankle_lo else
+                                   leg.ankle_hi if u > leg.ankle_hi else u)
+
+        st = self.state
+        stance = fsm.stance_leg
+        st.time = float(data.time)
+        st.stance = None if stance is None else SIDES[stance]
+        st.double_support = Phase.TRAILING in fsm.phases
+        st.steps = fsm.touchdowns
+        st.thesis_state = fsm.thesis_state
+        st.touchdown_angle = alpha_d
+        st.pitch = pitch
+        st.pitch_rate = pitch_rate
+        st.com_vx = vx
+        st.com_vz = vz
+        return ctrl
+
+    def _retraction(self, alpha: float, alpha_rate: float) -> tuple[float, float]:
+        """Swing length target ``L_d`` and its rate (thesis cosine profile).
+
+        ``psi`` is the leg angle from the vertical read positive with the foot *behind* the hip
+        (SPEC §6: the other reading does not walk), ``psi_tilde = psi + psi_tilde_d``.
+        """
+        p = self.params
+        psi_tilde = (HALF_PI - alpha) + p.trunk_angle
+        dl = p.max_retraction * p.rest_length
+        target = retraction_seven_link(psi_tilde, p.rest_length, dl, p.retraction_window)
+        half_window = 0.5 * p.retraction_window
+        if -half_window < psi_tilde < half_window:
+            w = 2.0 * math.pi / p.retraction_window
+            rate = 0.5 * dl * w * math.sin(w * psi_tilde) * -alpha_rate
+        else:
+            rate = 0.0
+        return target, rate
+
+    def _osc(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
+        """Hip and knee torques by constrained OSC; supporting ankles are the constraints."""
+        assert self.osc is not None
+        jac = np.vstack([leg.leg.cartesian_jacobian() for leg in self.legs])
+        force = np.array([f for leg in self.legs for f in (leg.log.force_x, leg.log.force_z)])
+        rows = []
+        for leg, lfsm in zip(self.legs, self.fsm.legs, strict=True):
+            if lfsm.phase in STANCE_PHASES or lfsm.phase is Phase.TRAILING:
+                mujoco.mj_jacSite(model, data, self._jac_c, None, leg.leg.end_site)
+                rows.append(self._jac_c[[0, 2]].copy())
+        constraint = np.vstack(rows) if rows else None
+        taus = self.osc.actuator_torques(model, data, jac, force, constraint).tolist()
+        i = 0
+        for leg in self.legs:
+            for a, lo, hi in zip(leg.act_ids, leg.lo, leg.hi, strict=True):
+                self.ctrl[a] = min(max(taus[i], lo), hi)
+                i += 1
+
+
+def _actuator_of(model: mujoco.MjModel, joint: str) -> int:
+    """Id of the actuator driving ``joint`` (resolved once, by the joint it transmits to)."""
+    jid = model.joint(joint).id
+    for a in range(model.nu):
+        if (int(model.actuator_trntype[a]) == mujoco.mjtTrn.mjTRN_JOINT
+                and int(model.actuator_trnid[a, 0]) == jid):
+            return a
+    raise ValueError(f"no actuator drives joint {joint!r}")
+
+
+# --- initial state -------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class InitialStateDistribution:
+    """Where :func:`set_initial_state` draws a start, mid-stride on a nominal gait.
+
+    Single support, stance foot flat on the ground: stance virtual leg (hip -> ankle) at
+    ``psi_stance`` from the vertical (+: ankle ahead of the hip) with length ``length_stance``;
+    swing leg behind (``psi_swing``, retracted to ``length_swing``), its ankle at ``q_a^sw``;
+    trunk pitch about the thesis's -pi/40; forward speed about the thesis's 0.75 m/s. All
+    uniform in the given ranges, plus Gaussian noise of the given std on the vertical speed,
+    the pitch rate and the swing joints' rates. The stance joints' rates follow from holding
+    the stance foot still (flat). ``rng=None`` takes each range's midpoint and no noise.
+    """
+
+    speed: tuple[float, float] = (0.65, 0.85)  # m/s
+    psi_stance: tuple[float, float] = (-0.05, 0.05)  # rad
+    length_stance: tuple[float, float] = (0.52, 0.535)  # m
+    psi_swing: tuple[float, float] = (-0.35, -0.2)  # rad
+    length_swing: tuple[float, float] = (0.46, 0.5)  # m
+    pitch: tuple[float, float] = (-math.pi / 40 - 0.03, -math.pi / 40 + 0.03)  # rad
+    vz_std: float = 0.03  # m/s
+    pitch_rate_std: float = 0.1  # rad/s
+    swing_rate_mean: float = 2.0  # swing hip rate, rad/s (swinging forward)
+    swing_rate_std: float = 0.3  # rad/s, on the swing hip and knee
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, tuple):
+                if len(value) != 2 or not value[0] <= value[1]:
+                    raise ValueError(f"{f.name} must be a (low, high) pair, got {value!r}")
+            elif not (math.isfinite(value) and (value >= 0 or f.name == "swing_rate_mean")):
+                raise ValueError(f"{f.name} must be a finite number >= 0, got {value!r}")
+
+
+NOMINAL_START = InitialStateDistribution()
+
+
+def set_initial_state(model: mujoco.MjModel, data: mujoco.MjData,
+                      rng: np.random.Generator | None, *, ground_height: float = 0.0,
+                      stance: str | None = None,
+                      distribution: InitialStateDistribution = NOMINAL_START,
+                      swing_ankle: float = math.pi / 6) -> str:
+    """Put the 7-link mid-stride on a nominal gait drawn from ``distribution`` with ``rng``.
+
+    The hip is at x = 0; the stance foot's heel and toe rest on ground at ``ground_height``
+    (the flat start of every terrain). ``stance`` picks the stance side (None: drawn with
+    ``rng``, left when ``rng`` is None). Runs ``mj_forward`` and returns the stance side.
+    """
+    if rng is not None and not isinstance(rng, np.random.Generator):
+        raise ValueError(f"rng must be a numpy Generator or None, got {type(rng).__name__}")
+    if stance is None:
+        stance = SIDES[int(rng.integers(2))] if rng is not None else SIDES[0]
+    if stance not in SIDES:
+        raise ValueError(f"unknown stance side {stance!r}; valid choices: {list(SIDES)}")
+    swing = SIDES[1 - SIDES.index(stance)]
+    dist = distribution
+
+    def uniform(bounds: tuple[float, float]) -> float:
+        if rng is None:
+            return 0.5 * (bounds[0] + bounds[1])
+        return float(rng.uniform(bounds[0], bounds[1]))
+
+    def normal(mean: float, std: float) -> float:
+        return mean if rng is None else float(rng.normal(mean, std))
+
+    speed = uniform(dist.speed)
+    psi_st = uniform(dist.psi_stance)
+    l_st = uniform(dist.length_stance)
+    psi_sw = uniform(dist.psi_swing)
+    l_sw = uniform(dist.length_swing)
+    pitch = uniform(dist.pitch)
+    vz = normal(0.0, dist.vz_std)
+    pitch_rate = normal(0.0, dist.pitch_rate_std)
+    swing_hip_rate = normal(dist.swing_rate_mean, dist.swing_rate_std)
+    swing_knee_rate = normal(0.0, dist.swing_rate_std)
+
+    mujoco.mj_resetData(model, data)
+    link = float(np.linalg.norm(model.body(f"{stance}_shin").pos))  # femur = shin length
+    qpos = data.qpos
+    qadr = {name: int(model.joint(name).qposadr[0]) for name in
+            ("rootx", "rootz", "rooty", f"{stance}_hip", f"{stance}_knee", f"{stance}_ankle",
+             f"{swing}_hip", f"{swing}_knee", f"{swing}_ankle")}
+    qpos[qadr["rootx"]] = 0.0
+    qpos[qadr["rooty"]] = pitch
+    for side, psi, length in ((stance, psi_st, l_st), (swing, psi_sw, l_sw)):
+        hip, knee = _leg_ik(psi, length, link, pitch)
+        qpos[qadr[f"{side}_hip"]] = hip
+        qpos[qadr[f"{side}_knee"]] = knee
+    # Stance foot flat (foot angle pitch + hip + knee + ankle = 0); swing ankle at q_a^sw.
+    qpos[qadr[f"{stance}_ankle"]] = -(pitch + qpos[qadr[f"{stance}_hip"]]
+                                      + qpos[qadr[f"{stance}_knee"]])
+    qpos[qadr[f"{swing}_ankle"]] = swing_ankle
+    mujoco.mj_kinematics(model, data)
+    # Lower the robot until the stance heel and toe spheres touch the ground.
+    radius = float(model.geom_size[model.geom(f"{stance}_heel").id, 0])
+    lowest = min(float(data.geom_xpos[model.geom(f"{stance}_{part}").id, 2])
+                 for part in ("heel", "toe"))
+    qpos[qadr["rootz"]] += ground_height + radius - lowest
+    qvel = data.qvel
+    qvel[model.joint("rootx").dofadr[0]] = speed
+    qvel[model.joint("rootz").dofadr[0]] = vz
+    qvel[model.joint("rooty").dofadr[0]] = pitch_rate
+    qvel[model.joint(f"{swing}_hip").dofadr[0]] = swing_hip_rate
+    qvel[model.joint(f"{swing}_knee").dofadr[0]] = swing_knee_rate
+    mujoco.mj_forward(model, data)
+    # Stance joint rates that keep the stance ankle still: J_leg qdot_leg = -J_rest qdot_rest,
+    # and an ankle rate that keeps the foot flat.
+    jac = np.zeros((3, model.nv))
+    mujoco.mj_jacSite(model, data, jac, None, model.site(f"{stance}_ankle").id)
+    leg_dofs = [int(model.joint(f"{stance}_{j}").dofadr[0]) for j in _LEG_JOINTS]
+    planar = jac[[0, 2]]
+    rest = planar @ qvel - planar[:, leg_dofs] @ qvel[leg_dofs]
+    qvel[leg_dofs] = np.linalg.solve(planar[:, leg_dofs], -rest)
+    ankle_dof = int(model.joint(f"{stance}_ankle").dofadr[0])
+    qvel[ankle_dof] = -(pitch_rate + qvel[leg_dofs[0]] + qvel[leg_dofs[1]])
+    mujoco.mj_forward(model, data)
+    return stance
+
+
+def _leg_ik(psi: float, length: float, link: float, pitch: float) -> tuple[float, float]:
+    """Hip and knee angles placing the ankle at ``length`` from the hip, ``psi`` from the
+    downward vertical (+: forward), for two equal links of ``link`` and trunk ``pitch``."""
+    ratio = min(1.0, length / (2.0 * link))
+    half_bend = math.acos(ratio)
+    knee = -2.0 * half_bend
+    femur_abs = psi + half_bend
+    return femur_abs - pitch, knee
