@@ -1,3 +1,45 @@
-"""bipedenv: MuJoCo Gymnasium environments for planar bipedal walking."""
+"""bipedenv: MuJoCo Gymnasium environments for planar bipedal walking.
+
+Importing the package registers the environments (see docs/envs.md), so
+``gymnasium.make("BTSLIPWalker-v0")`` works after ``import bipedenv`` and
+``gymnasium.make("bipedenv:BTSLIPWalker-v0")`` works without it.
+"""
+
+from __future__ import annotations
+
+import ctypes.util
+import os
 
 __version__ = "0.1.0"
+
+# Headless by default: without a display, render offscreen through EGL, or OSMesa where no EGL
+# library is installed. Must happen before mujoco is first imported; a user's choice wins.
+if not os.environ.get("DISPLAY"):
+    os.environ.setdefault("MUJOCO_GL", "egl" if ctypes.util.find_library("EGL") else "osmesa")
+
+from gymnasium.envs.registration import register, registry  # noqa: E402
+
+# 20 s episodes at the default 100 Hz policy rate (frame_skip 10). The step limit is counted in
+# env steps: with another frame_skip pass max_episode_steps to gymnasium.make as well.
+MAX_EPISODE_STEPS = 2000
+_ENTRY_POINT = "bipedenv.envs.btslip_walker:BTSLIPWalkerEnv"
+# id -> preset keyword arguments
+ENV_IDS: dict[str, dict[str, object]] = {
+    "BTSLIPWalker-v0": {},
+    "BTSLIPWalker7Link-v0": {"robot": "seven_link"},
+    "BTSLIPWalker5Link-v0": {"robot": "five_link"},
+    "BTSLIPWalkerRough-v0": {"robot": "seven_link", "terrain": "rough"},
+    "BTSLIPWalkerThesis-v0": {"robot": "seven_link", "terrain": "thesis"},
+    "BTSLIPWalker5LinkThesis-v0": {"robot": "five_link", "terrain": "thesis",
+                                   "terrain_kwargs": {"amplitude": 0.05}},
+}
+
+
+def _register() -> None:
+    for env_id, kwargs in ENV_IDS.items():
+        if env_id not in registry:  # the "bipedenv:" prefix re-imports this module
+            register(id=env_id, entry_point=_ENTRY_POINT, max_episode_steps=MAX_EPISODE_STEPS,
+                     kwargs=kwargs)
+
+
+_register()

@@ -6,6 +6,8 @@ Forces are in the world frame, as (x, z) pairs: the robots are planar.
 
 from __future__ import annotations
 
+from functools import cached_property
+
 import mujoco
 import numpy as np
 
@@ -140,3 +142,36 @@ class BipedPhysics:
             if self.terrain_geom in (con.geom1, con.geom2):
                 depth = max(depth, -float(con.dist))
         return depth
+
+    # --- additions for the envs --------------------------------------------------------------
+    # The root slides start from the trunk body's offset, so world positions come from the hip
+    # site (qpos[rootz] alone is the height change from the model's initial pose).
+    def hip_position(self) -> np.ndarray:
+        """World position (x, z) of the hip (the root frame), valid after mj_forward / mj_step1."""
+        p = self.data.site_xpos[self._hip_site]
+        return np.array([p[0], p[2]])
+
+    def hip_velocity(self) -> np.ndarray:
+        """World velocity (x, z) of the hip: the root slide joints are aligned with the world."""
+        return np.array([self.data.qvel[self.dof_x], self.data.qvel[self.dof_z]])
+
+    def trunk_height(self) -> float:
+        """Hip height above the terrain directly under it (m)."""
+        p = self.data.site_xpos[self._hip_site]
+        return float(p[2]) - float(self.biped.height_at(float(p[0])))
+
+    def terrain_ahead(self, offsets: np.ndarray) -> np.ndarray:
+        """Terrain height at ``hip_x + offsets`` relative to the terrain under the hip (m)."""
+        x = float(self.data.site_xpos[self._hip_site][0])
+        ground = np.asarray(self.biped.height_at(x + offsets), dtype=float)
+        return ground - float(self.biped.height_at(x))
+
+    def leg_forces(self) -> np.ndarray:
+        """Ground reaction force (x, z) per leg, its foot contact geoms summed; shape (2, 2)."""
+        per_geom = self.foot_forces()
+        return per_geom.reshape(len(self.info.sides), -1, 2).sum(axis=1)
+
+    @cached_property
+    def _hip_site(self) -> int:
+        # Resolved once, on first use, so the existing constructor stays untouched.
+        return int(self.model.site(self.info.hip_site).id)

@@ -1,0 +1,439 @@
+"""The machinery shared by the walking envs: model assembly, the physics loop, actions,
+observations, rewards, episode end, pushes, randomisation and rendering.
+
+The thin env classes (:mod:`bipedenv.envs.btslip_walker`) carry the defaults and the docstring
+that specifies the env; this module keeps the code. Observables come from
+:class:`bipedenv.physics.BipedPhysics`, reward terms from :mod:`bipedenv.rewards`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from importlib import resources
+from typing import Any
+
+import mujoco
+import numpy as np
+from gymnasium import spaces, utils
+from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
+
+from bipedenv import rewards
+from bipedenv.envs.pushes import Push, PushGenerator, as_push
+from bipedenv.envs.reference import ACTION_MODES, Reference, phase_names
+from bipedenv.models import ROBOTS, TERRAIN_NAME, BipedModel, build_model
+from bipedenv.physics import BipedPhysics
+from bipedenv.randomize import Randomization, nominal_params, randomize, sample
+from bipedenv.terrain import Terrain, make_terrain
+
+__all__ = ["BipedEnv", "INITIAL_STATES"]
+
+INITIAL_STATES: tuple[str, ...] = ("gait", "standing")
+# Observation bounds (the observation is clipped to them): far outside anything a walk reaches,
+# finite so the space is a bounded Box.
+_MAX_HEIGHT = 2.0  # m
+_MAX_SPEED = 10.0  # m/s
+_MAX_PITCH_RATE = 50.0  # rad/s
+_MAX_JOINT_SPEED = 100.0  # rad/s
+_MAX_TERRAIN = 1.0  # m, terrain ahead relative to the ground under the hip
+# MuJoCo's instability warnings: it resets the state itself, so these counters are the evidence.
+_UNSTABLE_WARNINGS = (
+    mujoco.mjtWarning.mjWARN_BADQACC,
+    mujoco.mjtWarning.mjWARN_BADQPOS,
+    mujoco.mjtWarning.mjWARN_BADQVEL,
+)
+
+
+def _choice(name: str, value: Any, choices: Sequence[Any]) -> Any:
+    if value not in choices:
+        raise ValueError(f"unknown {name} {value!r}; valid choices: {list(choices)}")
+    return value
+
+
+def _range(name: str, value: Sequence[float]) -> tuple[float, float]:
+    lo, hi = (float(v) for v in value)
+    if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
+        raise ValueError(f"{name} must be (low, high) with low < high, got {value!r}")
+    return lo, hi
+
+
+class BipedEnv(MujocoEnv, utils.EzPickle):
+    """A planar biped walking on a terrain; see :class:`~bipedenv.envs.BTSLIPWalkerEnv`."""
+
+    metadata = {"render_modes": ["human", "rgb_array", "depth_array"], "render_fps": 100}
+
+    def __init__(
+        self,
+        robot: str = "seven_link",
+        action_mode: str = "residual",
+        terrain: str | Terrain = "flat",
+        terrain_kwargs: dict[str, Any] | None = None,
+        frame_skip: int = 10,
+        render_mode: str | None = None,
+        width: int = 480,
+        height: int = 480,
+        camera_name: str = "track",
+        forward_reward_weight: float = 1.0,
+        target_speed: float | None = None,
+        speed_tolerance: float = 0.25,
+        healthy_reward: float = 1.0,
+        ctrl_cost_weight: float = 0.1,
+        residual_cost_weight: float = 0.1,
+        residual_scale: float = 0.2,
+        healthy_height_range: tuple[float, float] | None = None,
+        healthy_pitch_range: tuple[float, float] = (-1.0, 1.0),
+        initial_state: str = "gait",
+        reset_noise_scale: float = 0.005,
+        friction: float = 1.0,
+        friction_range: tuple[float, float] | None = None,
+        mass_scale_range: tuple[float, float] | None = None,
+        motor_strength_range: tuple[float, float] | None = None,
+        pushes: Sequence[Push | dict[str, Any]] = (),
+        push_rate: float = 0.0,
+        push_magnitude_range: tuple[float, float] = (50.0, 150.0),
+        push_duration: float = 0.2,
+        push_body: str = "trunk",
+        push_start: float = 1.0,
+        terrain_scan_points: int = 0,
+        terrain_scan_spacing: float = 0.1,
+        exclude_x_position: bool = True,
+        reference_params: Any = None,
+        mapping: str = "jt",
+    ) -> None:
+        utils.EzPickle.__init__(
+            self, robot, action_mode, terrain, terrain_kwargs, frame_skip, render_mode, width,
+            height, camera_name, forward_reward_weight, target_speed, speed_tolerance,
+            healthy_reward, ctrl_cost_weight, residual_cost_weight, residual_scale,
+            healthy_height_range, healthy_pitch_range, initial_state, reset_noise_scale, friction,
+            friction_range, mass_scale_range, motor_strength_range, pushes, push_rate,
+            push_magnitude_range, push_duration, push_body, push_start, terrain_scan_points,
+            terrain_scan_spacing, exclude_x_position, reference_params, mapping,
+        )
+        self._robot = _choice("robot", robot, ROBOTS)
+        self._action_mode = _choice("action_mode", action_mode, ACTION_MODES)
+        self._initial_state = _choice("initial_state", initial_state, INITIAL_STATES)
+        if render_mode is not None:
+            _choice("render_mode", render_mode, self.metadata["render_modes"])
+        if isinstance(terrain, Terrain):
+            if terrain_kwargs:
+                raise ValueError("terrain_kwargs apply to a terrain name, not a Terrain object")
+            self._terrain = terrain
+        elif isinstance(terrain, str):
+            self._terrain = make_terrain(terrain, **(terrain_kwargs or {}))
+        else:
+            raise ValueError(
+                f"terrain must be a name or a bipedenv.terrain.Terrain, got {terrain!r}")
+        if not isinstance(frame_skip, int | np.integer) or frame_skip < 1:
+            raise ValueError(f"frame_skip must be an int >= 1, got {frame_skip!r}")
+        for name, value in (("speed_tolerance", speed_tolerance),
+                            ("residual_scale", residual_scale)):
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+        if target_speed is not None and not np.isfinite(target_speed):
+            raise ValueError(f"target_speed must be None or finite, got {target_speed!r}")
+        if not (np.isfinite(reset_noise_scale) and reset_noise_scale >= 0):
+            raise ValueError(f"reset_noise_scale must be >= 0, got {reset_noise_scale!r}")
+        if not isinstance(terrain_scan_points, int | np.integer) or terrain_scan_points < 0:
+            raise ValueError(
+                f"terrain_scan_points must be an int >= 0, got {terrain_scan_points!r}")
+        if not (np.isfinite(terrain_scan_spacing) and terrain_scan_spacing > 0):
+            raise ValueError(f"terrain_scan_spacing must be > 0, got {terrain_scan_spacing!r}")
+
+        self._forward_reward_weight = float(forward_reward_weight)
+        self._target_speed = None if target_speed is None else float(target_speed)
+        self._speed_tolerance = float(speed_tolerance)
+        self._healthy_reward = float(healthy_reward)
+        self._ctrl_cost_weight = float(ctrl_cost_weight)
+        self._residual_cost_weight = float(residual_cost_weight)
+        self._residual_scale = float(residual_scale)
+        self._healthy_pitch_range = _range("healthy_pitch_range", healthy_pitch_range)
+        self._reset_noise_scale = float(reset_noise_scale)
+        self._friction = float(friction)
+        self._randomization = Randomization(friction_range, mass_scale_range, motor_strength_range)
+        self._exclude_x_position = bool(exclude_x_position)
+        self._scan_offsets = terrain_scan_spacing * np.arange(1, terrain_scan_points + 1)
+        self._pushes = PushGenerator(
+            [as_push(p) for p in pushes], push_rate, _range("push_magnitude_range",
+                                                            push_magnitude_range),
+            push_duration, push_body, push_start,
+        )
+
+        MujocoEnv.__init__(
+            self,
+            str(resources.files("bipedenv.assets.mjcf").joinpath(f"{robot}.xml")),
+            int(frame_skip),
+            observation_space=None,
+            render_mode=render_mode,
+            width=width,
+            height=height,
+            camera_name=camera_name,
+        )
+        self.metadata = {**self.metadata, "render_fps": int(np.round(1.0 / self.dt))}
+
+        model = self.model
+        self.physics = BipedPhysics(self.biped, self.data)
+        info = self.biped.info
+        self._push_body_ids = {b: model.body(b).id for b in self._pushes.bodies}
+        self._hfield_id = model.hfield(TERRAIN_NAME).id
+        lo, hi = model.actuator_ctrlrange.T.copy()
+        self._ctrl_low, self._ctrl_high = lo, hi
+        self._ctrl_center, self._ctrl_scale = 0.5 * (hi + lo), 0.5 * (hi - lo)
+        self._nominal = nominal_params(self.biped)
+        # The trunk body starts with the feet on flat ground and the legs straight: its height
+        # is the leg length the height limits are fractions of.
+        leg_length = float(model.body(info.trunk).pos[2])
+        self._healthy_height_range = _range(
+            "healthy_height_range",
+            healthy_height_range if healthy_height_range is not None
+            else (0.5 * leg_length, 1.5 * leg_length),
+        )
+        self._reference = Reference(self.biped, reference_params, mapping)
+        self._phase_names = phase_names(self._robot)
+        self._obs_names, low, high = self._observation_layout()
+        self._obs_low, self._obs_high = low, high
+        self.observation_space = spaces.Box(low, high, dtype=np.float32)
+        self._reference_ctrl = np.zeros(model.nu)
+        self._push_force = np.zeros(2)
+        self._warnings0 = 0
+
+    # --- construction ------------------------------------------------------------------------
+    def _initialize_simulation(self) -> tuple[mujoco.MjModel, mujoco.MjData]:
+        self.biped: BipedModel = build_model(self._robot, self._terrain, friction=self._friction)
+        model = self.biped.model
+        model.vis.global_.offwidth = max(model.vis.global_.offwidth, self.width)
+        model.vis.global_.offheight = max(model.vis.global_.offheight, self.height)
+        return model, mujoco.MjData(model)
+
+    def _set_action_space(self) -> spaces.Box:
+        nu = self.model.nu
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(nu,), dtype=np.float32)
+        return self.action_space
+
+    def _observation_layout(self) -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:
+        model, info = self.model, self.biped.info
+        rows: list[tuple[str, float, float]] = []
+        if not self._exclude_x_position:
+            grid = self.biped.profile.grid
+            rows.append(("x_position", grid.x_min, grid.x_max))
+        rows += [
+            ("trunk_height", -_MAX_HEIGHT, _MAX_HEIGHT),
+            ("trunk_pitch", -np.pi, np.pi),
+            ("trunk_x_velocity", -_MAX_SPEED, _MAX_SPEED),
+            ("trunk_z_velocity", -_MAX_SPEED, _MAX_SPEED),
+            ("trunk_pitch_rate", -_MAX_PITCH_RATE, _MAX_PITCH_RATE),
+        ]
+        for j in info.actuated_joints:
+            lo, hi = model.joint(j).range
+            rows.append((f"{j}_angle", float(lo), float(hi)))
+        rows += [(f"{j}_velocity", -_MAX_JOINT_SPEED, _MAX_JOINT_SPEED)
+                 for j in info.actuated_joints]
+        rows += [(f"{g}_contact", 0.0, 1.0) for g in info.foot_geoms]
+        rows += [(f"{s}_phase_{p}", 0.0, 1.0) for s in info.sides for p in self._phase_names]
+        if self._action_mode == "residual":
+            rows += [(f"{a}_reference_torque", -1.0, 1.0) for a in info.actuated_joints]
+        rows += [(f"terrain_ahead_{i}", -_MAX_TERRAIN, _MAX_TERRAIN)
+                 for i in range(self._scan_offsets.size)]
+        names = tuple(r[0] for r in rows)
+        low = np.array([r[1] for r in rows], dtype=np.float32)
+        high = np.array([r[2] for r in rows], dtype=np.float32)
+        return names, low, high
+
+    # --- public read-outs --------------------------------------------------------------------
+    @property
+    def robot(self) -> str:
+        return self._robot
+
+    @property
+    def action_mode(self) -> str:
+        return self._action_mode
+
+    @property
+    def observation_names(self) -> tuple[str, ...]:
+        """Name of each observation entry, in order (documented in the class docstring)."""
+        return self._obs_names
+
+    @property
+    def terrain(self) -> Terrain:
+        """The terrain of the current episode."""
+        return self.biped.terrain
+
+    def normalized_reference(self) -> np.ndarray:
+        """The reference controller's latest torques divided by the torque limits."""
+        return (self._reference_ctrl - self._ctrl_center) / self._ctrl_scale
+
+    # --- episode -----------------------------------------------------------------------------
+    def reset_model(self) -> np.ndarray:
+        model, data, rng = self.model, self.data, self.np_random
+        if self._terrain.is_random:
+            self.biped.set_terrain(self._terrain.reseeded(int(rng.integers(2**31 - 1))))
+            self._upload_terrain()
+        if self._randomization.enabled:
+            randomize(self.biped, data, sample(self._nominal, self._randomization, rng))
+            mujoco.mj_resetData(model, data)  # mj_setConst used data as scratch
+        if self._initial_state == "gait":
+            self._reference.set_initial_state(model, data, rng)
+        noise = self._reset_noise_scale
+        if noise > 0:
+            phys = self.physics
+            data.qpos[phys.joint_qpos] += rng.uniform(-noise, noise, phys.joint_qpos.size)
+            data.qvel[:] += rng.uniform(-noise, noise, model.nv)
+        mujoco.mj_forward(model, data)
+        self._pushes.reset(rng)
+        self._push_force[:] = 0.0
+        self._reference_ctrl = self._reference.reset(model, data)
+        self._warnings0 = self._warning_count()
+        return self._get_obs()
+
+    def _get_reset_info(self) -> dict[str, Any]:
+        return self._info(fall="", unstable=False, x_velocity=0.0)
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        act = self._check_action(action)
+        phys = self.physics
+        x_before = phys.hip_x
+        ctrl_cost, unstable = self._simulate(act)
+        if not unstable:
+            mujoco.mj_forward(self.model, self.data)  # derived quantities at the new state
+        fall = "sim_unstable" if unstable else self._fall_cause()
+        terminated = bool(fall)
+        x_velocity = 0.0 if unstable else rewards.forward_progress(x_before, phys.hip_x, self.dt)
+
+        if self._target_speed is None:
+            forward = x_velocity
+        else:
+            forward = rewards.speed_tracking(x_velocity, self._target_speed, self._speed_tolerance)
+        residual = rewards.quadratic_cost(act) if self._action_mode == "residual" else 0.0
+        terms = {
+            "reward_forward": self._forward_reward_weight * forward,
+            "reward_alive": self._healthy_reward * rewards.alive(not terminated),
+            "reward_ctrl": -self._ctrl_cost_weight * ctrl_cost,
+            "reward_residual": -self._residual_cost_weight * residual,
+        }
+        reward = terms["reward_forward"] + terms["reward_alive"] + terms["reward_ctrl"]
+        reward += terms["reward_residual"]
+        obs = self._get_obs()
+        info = {**self._info(fall, unstable, x_velocity), **terms}
+        if self.render_mode == "human":
+            self.render()
+        return obs, float(reward), terminated, False, info
+
+    def _check_action(self, action: Any) -> np.ndarray:
+        try:
+            act = np.asarray(action, dtype=np.float64)
+        except (TypeError, ValueError) as err:
+            raise ValueError(f"action must be a numeric array, got {action!r}") from err
+        if act.shape != self.action_space.shape:
+            raise ValueError(
+                f"action has shape {act.shape}, expected {self.action_space.shape} "
+                f"(one entry per actuator: {list(self.biped.info.actuated_joints)})"
+            )
+        if not np.all(np.isfinite(act)):
+            raise ValueError(f"action contains NaN or inf: {act}")
+        return np.clip(act, -1.0, 1.0)  # documented: finite out-of-range actions are clipped
+
+    def _simulate(self, act: np.ndarray) -> tuple[float, bool]:
+        """``frame_skip`` physics steps; returns the mean squared normalised torque and whether
+        the physics went unstable."""
+        model, data = self.model, self.data
+        residual = self._action_mode == "residual"
+        offset = (self._residual_scale * act if residual else act) * self._ctrl_scale
+        if not residual:
+            offset = offset + self._ctrl_center
+        cost = 0.0
+        for _ in range(self.frame_skip):
+            self._apply_pushes()
+            mujoco.mj_step1(model, data)
+            # The reference runs at every physics step in both modes: its FSM phase is observed.
+            ref = self._reference(model, data)
+            ctrl = np.clip(ref + offset, self._ctrl_low, self._ctrl_high) if residual else offset
+            data.ctrl[:] = ctrl
+            mujoco.mj_step2(model, data)
+            self._reference_ctrl = ref
+            cost += float(np.sum(np.square((ctrl - self._ctrl_center) / self._ctrl_scale)))
+        unstable = self._warning_count() > self._warnings0 or not (
+            np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel))
+        )
+        return cost / (self.frame_skip * model.nu), bool(unstable)
+
+    def _apply_pushes(self) -> None:
+        xfrc = self.data.xfrc_applied
+        for body in self._push_body_ids.values():
+            xfrc[body, :] = 0.0
+        self._push_force[:] = 0.0
+        for push in self._pushes.active(float(self.data.time), self.np_random):
+            body = self._push_body_ids[push.body]
+            xfrc[body, 0] += push.force[0]
+            xfrc[body, 2] += push.force[1]
+            self._push_force += push.force
+
+    def _warning_count(self) -> int:
+        return sum(int(self.data.warning[w].number) for w in _UNSTABLE_WARNINGS)
+
+    def _fall_cause(self) -> str:
+        phys = self.physics
+        touching = phys.non_foot_ground_contact()
+        if touching is not None:
+            return f"contact:{touching}"
+        lo, hi = self._healthy_height_range
+        if not lo <= phys.trunk_height() <= hi:
+            return "trunk_height"
+        lo, hi = self._healthy_pitch_range
+        if not lo <= phys.pitch <= hi:
+            return "trunk_pitch"
+        return ""
+
+    # --- observation and info ----------------------------------------------------------------
+    def _get_obs(self) -> np.ndarray:
+        phys = self.physics
+        parts: list[Any] = []
+        if not self._exclude_x_position:
+            parts.append([phys.hip_x])
+        parts += [
+            [phys.trunk_height(), phys.pitch],
+            phys.hip_velocity(),
+            [phys.pitch_rate],
+            phys.joint_angles(),
+            phys.joint_velocities(),
+            phys.foot_contacts(),
+            self._phase_one_hot(),
+        ]
+        if self._action_mode == "residual":
+            parts.append(self.normalized_reference())
+        if self._scan_offsets.size:
+            parts.append(phys.terrain_ahead(self._scan_offsets))
+        obs = np.concatenate([np.asarray(p, dtype=np.float64) for p in parts])
+        # An unstable step can leave non-finite values behind: keep the observation in its space.
+        obs = np.nan_to_num(obs, nan=0.0, posinf=np.inf, neginf=-np.inf)
+        return np.clip(obs, self._obs_low, self._obs_high).astype(np.float32)
+
+    def _phase_one_hot(self) -> np.ndarray:
+        phases = self._reference.phases()
+        out = np.zeros((len(phases), len(self._phase_names)))
+        for i, p in enumerate(phases):
+            out[i, self._phase_names.index(p)] = 1.0
+        return out.ravel()
+
+    def _info(self, fall: str, unstable: bool, x_velocity: float) -> dict[str, Any]:
+        phys = self.physics
+        return {
+            "time": float(self.data.time),
+            "x_position": phys.hip_x,
+            "x_velocity": x_velocity,
+            "com": phys.com(),
+            "com_velocity": phys.com_velocity(),
+            "grf": phys.leg_forces(),
+            "foot_contacts": phys.foot_contacts(),
+            "phases": tuple(self._reference.phases()),
+            "reference_torques": self._reference_ctrl.copy(),
+            "push_active": bool(np.any(self._push_force != 0.0)),
+            "push_force": self._push_force.copy(),
+            "fall": fall,
+            "sim_unstable": unstable,
+        }
+
+    # --- rendering ---------------------------------------------------------------------------
+    def _upload_terrain(self) -> None:
+        """Send the new hfield to every open render context so the picture shows it."""
+        for viewer in self.mujoco_renderer._viewers.values():
+            viewer.make_context_current()
+            mujoco.mjr_uploadHField(self.model, viewer.con, self._hfield_id)
+

@@ -1,0 +1,74 @@
+"""The reference controller as the envs use it: torques at every physics step, FSM phases, the
+nominal-gait starting state.
+
+A thin adapter over :class:`bipedenv.controllers.reference.ReferenceController` so the env
+never reaches into a controller's internals beyond its logged ``state``.
+"""
+
+from __future__ import annotations
+
+import copy
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from bipedenv.controllers.fsm import Phase
+from bipedenv.controllers.reference import ReferenceController, set_initial_state
+from bipedenv.models import BipedModel
+
+__all__ = ["ACTION_MODES", "PHASES", "Reference", "phase_names"]
+
+ACTION_MODES: tuple[str, ...] = ("torque", "residual")
+# Leg modes of each robot's controller, in gait-cycle order (the one-hot order in observations).
+PHASES: dict[str, tuple[str, ...]] = {
+    "five_link": ("swing", "stance", "trailing"),
+    "seven_link": tuple(p.value for p in (Phase.SWING, Phase.LOADING, Phase.STANCE,
+                                          Phase.PUSH_OFF, Phase.TRAILING, Phase.LIFT_OFF)),
+}
+
+
+def phase_names(robot: str) -> tuple[str, ...]:
+    if robot not in PHASES:
+        raise ValueError(f"unknown robot {robot!r}; valid choices: {sorted(PHASES)}")
+    return PHASES[robot]
+
+
+class Reference:
+    """The reference controller of ``biped``; ``__call__`` returns a copy of its controls."""
+
+    def __init__(self, biped: BipedModel, params: Any = None, mapping: str = "jt") -> None:
+        self.biped = biped
+        self.sides = biped.info.sides
+        self.controller = ReferenceController(biped.model, biped.robot, params, mapping)
+        self._phases: tuple[str, ...] = ()
+
+    def set_initial_state(self, model: mujoco.MjModel, data: mujoco.MjData,
+                          rng: np.random.Generator) -> str:
+        """Mid-stride start on the nominal gait, on the ground under the hip."""
+        ground = float(self.biped.height_at(0.0))
+        return set_initial_state(model, data, self.biped.robot, rng, ground_height=ground)
+
+    def reset(self, model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
+        """Forget the gait; returns the controls (and sets the phases) the controller would give
+        at the current state, from a throwaway copy so the first real call is its first call."""
+        self.controller.reset()
+        probe = copy.deepcopy(self.controller)
+        ctrl = np.array(probe(model, data), dtype=np.float64)
+        self._phases = self._read_phases(probe)
+        return ctrl
+
+    def __call__(self, model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
+        ctrl = np.array(self.controller(model, data), dtype=np.float64)
+        self._phases = ()
+        return ctrl
+
+    def phases(self) -> tuple[str, ...]:
+        """Each leg's mode after the latest call (names from :data:`PHASES`)."""
+        if not self._phases:
+            self._phases = self._read_phases(self.controller)
+        return self._phases
+
+    def _read_phases(self, controller: ReferenceController) -> tuple[str, ...]:
+        legs = controller.state.legs
+        return tuple(str(legs[s].mode) for s in self.sides)
