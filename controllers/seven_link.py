@@ -74,7 +74,7 @@ class SevenLinkParams:
 
     Thesis values that were changed (why: ``docs/thesis-notes-seven-link.md``):
 
-    * ``c_sw`` 60 Nm/rad, ``d_sw`` 12 Nm s/rad: the thesis uses ``c = 10`` and ``+psidot``
+    * ``c_sw`` 100 Nm/rad, ``d_sw`` 20 Nm s/rad: the thesis uses ``c = 10`` and ``+psidot``
       (gain 1) for the swing leg, ~10 Nm/rad on a 9 kg leg: it cannot swing it in 0.4 s.
     * damping signs: the thesis's ``+k_d Ldot`` (stance) and ``+psidot`` (swing) are made to
       damp; the printed ankle laws are read as PDs towards ``q_a^p`` and ``q_a^sw``.
@@ -96,10 +96,10 @@ class SevenLinkParams:
     trunk_angle: float = -math.pi / 40  # psi_tilde_d = phi_d, desired trunk pitch, rad (thesis)
     swing_ankle: float = math.pi / 6  # q_a^sw, rad (thesis)
     push_off_ankle: float = -math.pi / 9  # q_a^p, rad (thesis)
-    c_sw: float = 60.0  # swing angle gain, Nm/rad (thesis 10, the FDC's c)
-    d_sw: float = 12.0  # swing angle damping, Nm s/rad (thesis 1)
+    c_sw: float = 100.0  # swing angle gain, Nm/rad (thesis 10, the FDC's c)
+    d_sw: float = 20.0  # swing angle damping, Nm s/rad (thesis 1)
     swing_length_damping: float = 150.0  # k / 100, N s/m (thesis)
-    stance_preload: float = 0.0  # stance rest length >= touchdown length + this, m
+    stance_preload: float | None = None  # None: rest length L0; else >= touchdown length + this, m
     friction: float | None = None  # estimated friction for the GRF cone (None: unilateral)
     beta_margin: float = 0.05  # keep beta this far inside the feasible set, rad
     touch_threshold: float = 1.0  # heel/toe touch force that counts as contact, N
@@ -108,7 +108,7 @@ class SevenLinkParams:
     def __post_init__(self) -> None:
         positive = ("k", "rest_length", "c_sw", "retraction_window")
         non_negative = ("k_d", "c", "d", "k_a", "ankle_damping", "d_sw", "swing_length_damping",
-                        "stance_preload", "beta_margin", "touch_threshold")
+                        "beta_margin", "touch_threshold")
         for name in positive:
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
@@ -127,6 +127,11 @@ class SevenLinkParams:
             raise ValueError(f"max_retraction must be in [0, 0.8), got {self.max_retraction!r}")
         if self.friction is not None and not self.friction > 0:
             raise ValueError(f"friction must be > 0 or None, got {self.friction!r}")
+        if self.stance_preload is not None and not (
+                isinstance(self.stance_preload, int | float)
+                and math.isfinite(self.stance_preload)):
+            raise ValueError(f"stance_preload must be a finite number or None, "
+                             f"got {self.stance_preload!r}")
         if not isinstance(self.fsm, FSMParams):
             raise ValueError(f"fsm must be an FSMParams, got {type(self.fsm).__name__}")
 
@@ -232,9 +237,15 @@ class SevenLinkController:
         left, right = self.legs
         stance = 0 if left.leg.dz >= right.leg.dz else 1
         self.fsm.reset(stance)
-        leg = self.legs[stance]
-        leg.rest = max(self.params.rest_length, leg.leg.length + self.params.stance_preload)
+        self._set_rest(self.legs[stance])
         self._started = True
+
+    def _set_rest(self, leg: _Leg) -> None:
+        """Stance rest length of a new support phase: L0, or (``stance_preload``) at least the
+        touchdown length plus the preload, so a foot landing on a crest keeps a springy leg."""
+        p = self.params
+        leg.rest = (p.rest_length if p.stance_preload is None
+                    else max(p.rest_length, leg.leg.length + p.stance_preload))
 
     # --- per step ------------------------------------------------------------------------------
     def __call__(self, model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
@@ -283,8 +294,7 @@ class SevenLinkController:
             q_a = float(qpos[leg.ankle_qpos])
             qd_a = float(qvel[leg.ankle_dof])
             if lfsm.struck:
-                # A landing on a crest leaves the leg longer than L0: keep it springy.
-                leg.rest = max(p.rest_length, vl.length + p.stance_preload)
+                self._set_rest(leg)
             if phase in STANCE_PHASES:
                 target = leg.rest
                 radial = spring_damper(p.k, p.k_d, target, vl.length, vl.length_rate)
