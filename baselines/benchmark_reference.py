@@ -1,0 +1,754 @@
+"""Benchmark the reference controllers: seeded random starts, gait metrics, pushes, figures.
+
+Usage::
+
+    python baselines/benchmark_reference.py --robot five_link --terrain flat --mapping jt \
+        --seeds 20 --seconds 30 [--steps 100] [--push thesis] [--push-sweep] [--json] \
+        [--figures] [--video PATH] [--amplitude 0.03] [--param c_sw=25 ...]
+
+Each episode starts from ``set_initial_state`` of the robot's controller module, drawn with
+``numpy.random.default_rng(seed)``: mid-stride single support on a nominal gait, forward speed,
+leg angles and lengths, trunk pitch uniform in ranges around the nominal gait and Gaussian noise
+on the rates (the ranges are the module's ``InitialStateDistribution``; 5-link: speed 0.5-0.9 m/s,
+stance leg within +-0.08 rad of vertical, swing leg 0-0.3 rad behind, pitch -0.14 to -0.04 rad).
+
+Metrics (per episode; "steady" = after the settling time, or the second half if it never
+settles):
+
+* success: no fall for ``--seconds`` (and at least ``--steps`` touchdowns when given; the
+  episode then ends at that touchdown). A fall is a non-foot geom on the ground, the hip below
+  half its starting height above the ground, or |trunk pitch| > 1 rad.
+* distance: hip travel (m); mean speed: steady hip travel / time.
+* settling time: the first touchdown from which every touchdown-to-touchdown difference of the
+  touchdown state (pitch, pitch rate, CoM velocity, hip height, both legs' angles) stays within
+  its tolerance (0.01 rad, 0.1 rad/s, 0.05 m/s, 0.005 m, 0.03 rad); reported with its step count.
+* step period: mean steady touchdown interval.
+* torque ranges: p1-p99 of the steady actuator forces per joint kind (both legs pooled).
+* max |F_x/F_z|: steady, at the stance foot, over samples with F_z > 20 % of body weight.
+* double-peak share: steady stance phases whose vertical GRF (15 ms moving average) has two
+  peaks of prominence >= 5 % of body weight at least 30 % of the stance apart.
+* cost of transport: steady sum of |tau qdot| dt over joints / (m g distance).
+
+Push modes: ``--push thesis``: the thesis's 5-link test, ``[5, 10] N`` on the stance foot for
+0.3 s (the thesis gives no duration; 0.3 s is its chapter-2 FDC push) at t = 5 s and 10 s.
+``--push-sweep``: for each of four gait phases (0, 1/4, 1/2, 3/4 of a step after a touchdown
+past t = 3 s) bisect the largest forward and backward horizontal trunk push (0.1 s at the
+trunk's CoM) survived for 3 s after it.
+
+``run_episode`` is importable: ``run_episode(robot, terrain, controller_factory, seed, seconds,
+push=..., steps=...) -> EpisodeResult``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+if not os.environ.get("DISPLAY"):
+    os.environ.setdefault("MUJOCO_GL", "egl")
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+from bipedenv.controllers.reference import (  # noqa: E402
+    MAPPINGS,
+    ROBOTS,
+    ReferenceController,
+    default_params,
+    set_initial_state,
+)
+from scipy.signal import find_peaks  # noqa: E402
+
+from bipedenv.models import build_model, robot_info  # noqa: E402
+from bipedenv.physics import BipedPhysics  # noqa: E402
+from bipedenv.terrain import TERRAINS, Terrain, ThesisSine, make_terrain, thesis_terrain  # noqa: E402
+
+__all__ = ["EpisodeResult", "Push", "make_controller_factory", "make_episode_terrain",
+           "push_sweep", "run_episode"]
+
+ControllerFactory = Callable[[mujoco.MjModel], Any]
+
+# Touchdown-state tolerances for settling: pitch, pitch rate, CoM vx, vz, hip height, leg angles.
+_SETTLE_TOL = np.array([0.01, 0.1, 0.05, 0.05, 0.005, 0.03, 0.03])
+_FALL_PITCH = 1.0  # rad
+_MIN_STANCE_LOAD = 0.2  # share of body weight for the friction-ratio samples
+_PEAK_PROMINENCE = 0.05  # share of body weight
+_PEAK_SEPARATION = 0.3  # share of the stance duration
+_SMOOTH_S = 0.015
+
+
+@dataclass(frozen=True)
+class Push:
+    """An external force ``(force_x, force_z)`` N for ``duration`` s.
+
+    ``target``: "trunk" (at the trunk's CoM) or "stance_foot" (at the stance leg end).
+    Starts at ``time`` s, or, with ``phase`` set, at ``phase`` of a step period after the first
+    touchdown past ``after`` s.
+    """
+
+    force_x: float
+    force_z: float
+    duration: float
+    time: float | None = None
+    phase: float | None = None
+    after: float = 3.0
+    target: str = "trunk"
+
+    def __post_init__(self) -> None:
+        if self.target not in ("trunk", "stance_foot"):
+            raise ValueError(
+                f"unknown push target {self.target!r}; valid: ['trunk', 'stance_foot']")
+        if (self.time is None) == (self.phase is None):
+            raise ValueError("give exactly one of time and phase")
+        if not self.duration > 0:
+            raise ValueError(f"duration must be > 0, got {self.duration!r}")
+
+
+THESIS_PUSHES: tuple[Push, ...] = (
+    Push(5.0, 10.0, 0.3, time=5.0, target="stance_foot"),
+    Push(5.0, 10.0, 0.3, time=10.0, target="stance_foot"),
+)
+
+
+@dataclass
+class EpisodeResult:
+    """Metrics of one episode (``None``: not measurable, e.g. never settled)."""
+
+    robot: str
+    seed: int
+    success: bool
+    time: float
+    fall_reason: str | None
+    steps: int
+    distance: float
+    mean_speed: float | None
+    settling_time: float | None
+    settling_steps: int | None
+    step_period: float | None
+    torque_ranges: dict[str, tuple[float, float]]
+    trunk_pitch_range: tuple[float, float] | None
+    max_friction_ratio: float | None
+    double_peak_share: float | None
+    cost_of_transport: float | None
+    push_times: list[float] = field(default_factory=list)
+    trace: dict[str, np.ndarray] | None = None
+
+    def summary(self) -> dict[str, Any]:
+        out = asdict(self)
+        out.pop("trace")
+        return out
+
+
+def make_episode_terrain(robot: str, name: str, seed: int, amplitude: float | None = None
+                         ) -> Terrain:
+    """The benchmark terrain ``name`` for ``robot``: "thesis" is the thesis's sine patch (its
+    amplitude overridable), "rough" is reseeded per episode."""
+    if name not in TERRAINS:
+        raise ValueError(f"unknown terrain {name!r}; valid choices: {sorted(TERRAINS)}")
+    if name == "thesis":
+        base = thesis_terrain(robot)
+        if amplitude is None:
+            return base
+        return ThesisSine(amplitude=amplitude, offset=base.offset, frequency=base.frequency,
+                          start=base.start, length=base.length)
+    if amplitude is not None:
+        raise ValueError(f"--amplitude applies to the thesis terrain only, not {name!r}")
+    terrain = make_terrain(name)
+    return terrain.reseeded(seed) if terrain.is_random else terrain
+
+
+def make_controller_factory(robot: str, mapping: str = "jt", params: Any = None
+                            ) -> ControllerFactory:
+    """A factory building the robot's ``ReferenceController`` for a compiled model."""
+    def factory(model: mujoco.MjModel) -> ReferenceController:
+        return ReferenceController(model, robot, params=params, mapping=mapping)
+    return factory
+
+
+class _Recorder:
+    """Preallocated per-step traces."""
+
+    def __init__(self, n: int, n_act: int, n_sides: int) -> None:
+        self.n = 0
+        self.t = np.zeros(n)
+        self.hip = np.zeros((n, 2))
+        self.com = np.zeros((n, 2))
+        self.com_vel = np.zeros((n, 2))
+        self.pitch = np.zeros((n, 2))  # angle, rate
+        self.q = np.zeros((n, n_act))
+        self.qd = np.zeros((n, n_act))
+        self.tau = np.zeros((n, n_act))
+        self.grf = np.zeros((n, n_sides, 2))  # per side (x, z), summed over contact geoms
+        self.stance = np.full(n, -1, dtype=int)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        k = self.n
+        return {name: getattr(self, name)[:k] for name in
+                ("t", "hip", "com", "com_vel", "pitch", "q", "qd", "tau", "grf", "stance")}
+
+
+def run_episode(robot: str, terrain: Terrain, controller_factory: ControllerFactory, seed: int,
+                seconds: float, *, push: Sequence[Push] = (), steps: int | None = None,
+                record: bool = False, frame_callback: Callable[[mujoco.MjData], None] | None = None,
+                frame_every: int = 33) -> EpisodeResult:
+    """Run one seeded episode of ``robot`` on ``terrain`` with ``controller_factory(model)``.
+
+    ``steps``: also stop (successfully) at that many touchdowns. ``record`` keeps the per-step
+    traces in ``result.trace``. ``frame_callback(data)`` is called every ``frame_every`` steps
+    (video).
+    """
+    if not seconds > 0:
+        raise ValueError(f"seconds must be > 0, got {seconds!r}")
+    info = robot_info(robot)
+    biped = build_model(robot, terrain)
+    model = biped.model
+    data = mujoco.MjData(model)
+    physics = BipedPhysics(biped, data)
+    controller = controller_factory(model)
+    rng = np.random.default_rng(seed)
+    set_initial_state(model, data, robot, rng)
+    controller.reset()
+
+    sides = info.sides
+    hip_site = model.site(info.hip_site).id
+    end_sites = [model.site(info.leg_end(s)).id for s in sides]
+    end_bodies = [int(model.site_bodyid[s]) for s in end_sites]
+    trunk = model.body(info.trunk).id
+    act_joints = info.actuated_joints
+    act_ids = [_actuator_for_joint(model, j) for j in act_joints]
+    dof_ids = [int(model.joint(j).dofadr[0]) for j in act_joints]
+    qpos_ids = [int(model.joint(j).qposadr[0]) for j in act_joints]
+    geom_side = np.array([sides.index(g.split("_", 1)[0]) for g in info.foot_geoms])
+    mass = physics.total_mass
+    weight = mass * float(-model.opt.gravity[2])
+
+    dt = float(model.opt.timestep)
+    n = int(round(seconds / dt))
+    rec = _Recorder(n, len(act_joints), len(sides))
+    hip0 = data.site_xpos[hip_site]
+    start_height = float(hip0[2] - biped.height_at(float(hip0[0])))
+    x0 = float(hip0[0])
+    touchdowns: list[tuple[float, np.ndarray]] = []
+    last_steps = 0
+    fall: str | None = None
+    push_windows = [(p, p.time) for p in push]
+    push_times: list[float] = []
+    force6 = np.zeros(3)
+    torque0 = np.zeros(3)
+    for i in range(n):
+        mujoco.mj_step1(model, data)
+        ctrl = controller(model, data)
+        data.ctrl[:] = ctrl
+        data.qfrc_applied[:] = 0.0
+        t = float(data.time)
+        state = controller.state
+        if state.steps != last_steps:
+            last_steps = state.steps
+            touchdowns.append((t, _touchdown_state(data, biped, hip_site, state, trunk)))
+        for j, (p, start) in enumerate(push_windows):
+            if start is None and p.phase is not None and touchdowns:
+                t_td = [td for td, _ in touchdowns if td >= p.after]
+                if len(t_td) >= 3:
+                    period = float(np.mean(np.diff([td for td, _ in touchdowns][-4:])))
+                    start = t_td[0] + p.phase * period
+                    # a later touchdown is used when the phase point has already passed
+                    while start < t:
+                        start += period
+                    push_windows[j] = (p, start)
+            if start is not None and start <= t < start + p.duration:
+                if not push_times or push_times[-1] != start:
+                    push_times.append(start)
+                force6[:] = (p.force_x, 0.0, p.force_z)
+                if p.target == "trunk":
+                    point = data.xipos[trunk]
+                    body = trunk
+                else:
+                    side = sides.index(state.stance) if state.stance in sides else 0
+                    point = data.site_xpos[end_sites[side]]
+                    body = end_bodies[side]
+                mujoco.mj_applyFT(model, data, force6, torque0, point, body, data.qfrc_applied)
+        mujoco.mj_step2(model, data)
+
+        k = rec.n
+        rec.t[k] = data.time
+        hip = data.site_xpos[hip_site]
+        rec.hip[k] = hip[0], hip[2]
+        rec.com[k] = data.subtree_com[trunk][[0, 2]]
+        rec.com_vel[k] = state.com_vx, state.com_vz
+        rec.pitch[k] = physics.pitch, physics.pitch_rate
+        rec.q[k] = data.qpos[qpos_ids]
+        rec.qd[k] = data.qvel[dof_ids]
+        rec.tau[k] = data.actuator_force[act_ids]
+        forces = physics.foot_forces()
+        grf = rec.grf[k]
+        grf[:] = 0.0
+        np.add.at(grf, geom_side, forces)
+        rec.stance[k] = sides.index(state.stance) if state.stance in sides else -1
+        rec.n += 1
+        if frame_callback is not None and i % frame_every == 0:
+            frame_callback(data)
+
+        fall = _fall(physics, biped, hip, start_height)
+        if fall is not None:
+            break
+        if steps is not None and state.steps >= steps:
+            break
+
+    tr = rec.arrays()
+    success = fall is None and (steps is None or controller.state.steps >= steps)
+    result = _metrics(robot, seed, success, fall, tr, touchdowns, x0, info, weight, mass,
+                      controller.state.steps, dt)
+    result.push_times = push_times
+    if record:
+        result.trace = tr
+        result.trace["touchdown_t"] = np.array([td for td, _ in touchdowns])
+    return result
+
+
+def _actuator_for_joint(model: mujoco.MjModel, joint: str) -> int:
+    jid = model.joint(joint).id
+    for a in range(model.nu):
+        if int(model.actuator_trnid[a, 0]) == jid:
+            return a
+    raise ValueError(f"no actuator drives joint {joint!r}")
+
+
+def _touchdown_state(data: mujoco.MjData, biped: Any, hip_site: int, state: Any, trunk: int
+                     ) -> np.ndarray:
+    hip = data.site_xpos[hip_site]
+    legs = state.legs
+    stance = state.stance
+    others = [s for s in legs if s != stance]
+    lead = legs[stance].angle if stance in legs else math.nan
+    trail = legs[others[0]].angle if others else math.nan
+    height = float(hip[2] - biped.height_at(float(hip[0])))
+    return np.array([state.pitch, state.pitch_rate, state.com_vx, state.com_vz, height,
+                     lead, trail])
+
+
+def _fall(physics: BipedPhysics, biped: Any, hip: np.ndarray, start_height: float) -> str | None:
+    geom = physics.non_foot_ground_contact()
+    if geom is not None:
+        return f"{geom} touched the ground"
+    height = float(hip[2] - biped.height_at(float(hip[0])))
+    if height < 0.5 * start_height:
+        return f"hip height {height:.3f} m below half its start"
+    if abs(physics.pitch) > _FALL_PITCH:
+        return f"trunk pitch {physics.pitch:.2f} rad"
+    return None
+
+
+def _settling(touchdowns: list[tuple[float, np.ndarray]]) -> tuple[int | None, float | None]:
+    """Index and time of the first touchdown after which every step-to-step change is small."""
+    if len(touchdowns) < 4:
+        return None, None
+    states = np.array([s for _, s in touchdowns])
+    ok = np.all(np.abs(np.diff(states, axis=0)) <= _SETTLE_TOL, axis=1)
+    if not ok[-1] or ok.size < 2 or not ok[-2]:
+        return None, None
+    k = ok.size
+    while k > 0 and ok[k - 1]:
+        k -= 1
+    return k, touchdowns[k][0]
+
+
+def _metrics(robot: str, seed: int, success: bool, fall: str | None, tr: dict[str, np.ndarray],
+             touchdowns: list[tuple[float, np.ndarray]], x0: float, info: Any, weight: float,
+             mass: float, steps: int, dt: float) -> EpisodeResult:
+    t = tr["t"]
+    duration = float(t[-1]) if t.size else 0.0
+    distance = float(tr["hip"][-1, 0] - x0) if t.size else 0.0
+    settle_idx, settle_t = _settling(touchdowns)
+    t_from = settle_t if settle_t is not None else 0.5 * duration
+    steady = t >= t_from
+    td_times = np.array([td for td, _ in touchdowns])
+    empty = EpisodeResult(robot, seed, success, duration, fall, steps, distance, None,
+                          settle_t, settle_idx, None, {}, None, None, None, None)
+    if steady.sum() < 10:
+        return empty
+    hip_x = tr["hip"][steady, 0]
+    span = float(t[steady][-1] - t[steady][0])
+    mean_speed = float((hip_x[-1] - hip_x[0]) / span) if span > 0 else None
+    steady_td = td_times[td_times >= t_from]
+    step_period = float(np.mean(np.diff(steady_td))) if steady_td.size >= 2 else None
+    kinds = info.leg_joints
+    ranges: dict[str, tuple[float, float]] = {}
+    tau = tr["tau"][steady]
+    for kind in kinds:
+        cols = [i for i, j in enumerate(info.actuated_joints) if j.endswith(f"_{kind}")]
+        vals = tau[:, cols].ravel()
+        ranges[kind] = (float(np.percentile(vals, 1)), float(np.percentile(vals, 99)))
+    pitch = tr["pitch"][steady, 0]
+    pitch_range = (float(np.percentile(pitch, 1)), float(np.percentile(pitch, 99)))
+    grf = tr["grf"][steady]
+    stance = tr["stance"][steady]
+    ratios = []
+    for s in range(len(info.sides)):
+        rows = (stance == s) & (grf[:, s, 1] > _MIN_STANCE_LOAD * weight)
+        ratios.append(np.abs(grf[rows, s, 0] / grf[rows, s, 1]))
+    ratio_all = np.concatenate(ratios)
+    max_ratio = float(ratio_all.max()) if ratio_all.size else None
+    share = _double_peak_share(grf, dt, weight)
+    power = np.abs(tr["tau"][steady] * tr["qd"][steady]).sum(axis=1)
+    travelled = float(hip_x[-1] - hip_x[0])
+    cot = float(power.sum() * dt / (weight * travelled)) if travelled > 0.05 else None
+    return EpisodeResult(robot, seed, success, duration, fall, steps, distance, mean_speed,
+                         settle_t, settle_idx, step_period, ranges, pitch_range, max_ratio,
+                         share, cot)
+
+
+def _double_peak_share(grf: np.ndarray, dt: float, weight: float) -> float | None:
+    """Share of complete contact phases (per side) whose smoothed vertical GRF has two peaks."""
+    width = max(1, int(round(_SMOOTH_S / dt)))
+    kernel = np.ones(width) / width
+    doubles = 0
+    total = 0
+    for s in range(grf.shape[1]):
+        fz = grf[:, s, 1]
+        loaded = fz > 1.0
+        edges = np.flatnonzero(np.diff(loaded.astype(int)))
+        starts = edges[::1][loaded[edges + 1]] + 1 if edges.size else np.array([], dtype=int)
+        for a in starts:
+            ends = edges[edges > a]
+            if ends.size == 0:
+                break
+            b = int(ends[0]) + 1
+            if (b - a) * dt < 0.1:  # a bounce or scuff, not a stance phase
+                continue
+            total += 1
+            smooth = np.convolve(fz[a:b], kernel, mode="same")
+            peaks, _ = find_peaks(smooth, prominence=_PEAK_PROMINENCE * weight)
+            if peaks.size >= 2 and (peaks[-1] - peaks[0]) >= _PEAK_SEPARATION * (b - a):
+                doubles += 1
+    return doubles / total if total else None
+
+
+def push_sweep(robot: str, terrain: Terrain, controller_factory: ControllerFactory, seed: int,
+               *, phases: Sequence[float] = (0.0, 0.25, 0.5, 0.75), duration: float = 0.1,
+               after: float = 3.0, survive: float = 3.0, max_force: float = 400.0,
+               iterations: int = 7) -> dict[str, dict[float, float]]:
+    """Largest forward/backward horizontal trunk push (N, ``duration`` s) survived per phase."""
+    out: dict[str, dict[float, float]] = {"forward": {}, "backward": {}}
+    for direction, sign in (("forward", 1.0), ("backward", -1.0)):
+        for phase in phases:
+            lo, hi = 0.0, max_force
+            for _ in range(iterations):
+                mid = 0.5 * (lo + hi)
+                push = Push(sign * mid, 0.0, duration, phase=phase, after=after)
+                res = run_episode(robot, terrain, controller_factory, seed,
+                                  after + 1.0 + survive, push=(push,))
+                if res.success and res.push_times:
+                    lo = mid
+                else:
+                    hi = mid
+            out[direction][phase] = lo
+    return out
+
+
+# --- figures and video --------------------------------------------------------------------------
+def write_figures(result: EpisodeResult, robot: str, out_dir: Path) -> list[Path]:
+    """Thesis-style figures from a recorded episode: phase portraits, GRF over a stride,
+    torques, CoM height and speed."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if result.trace is None:
+        raise ValueError("write_figures needs an episode run with record=True")
+    tr = result.trace
+    info = robot_info(robot)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    written: list[Path] = []
+    t = tr["t"]
+    settle = result.settling_time if result.settling_time is not None else 0.5 * t[-1]
+
+    joints = info.actuated_joints
+    ncol = len(joints) // 2 + 1
+    fig, axes = plt.subplots(2, ncol, figsize=(4 * ncol, 7))
+    for k, j in enumerate(joints):
+        ax = axes.flat[k]
+        ax.plot(tr["q"][:, k], tr["qd"][:, k], lw=0.4, color="0.6", label="transient")
+        sel = t >= settle
+        ax.plot(tr["q"][sel, k], tr["qd"][sel, k], lw=0.6, color="C3", label="steady")
+        ax.set_xlabel(f"{j} (rad)")
+        ax.set_ylabel("rate (rad/s)")
+    ax = axes.flat[len(joints)]
+    ax.plot(tr["pitch"][:, 0], tr["pitch"][:, 1], lw=0.4, color="0.6")
+    ax.plot(tr["pitch"][t >= settle, 0], tr["pitch"][t >= settle, 1], lw=0.6, color="C3")
+    ax.set_xlabel("trunk pitch (rad)")
+    ax.set_ylabel("rate (rad/s)")
+    for ax in axes.flat[len(joints) + 1:]:
+        ax.axis("off")
+    axes.flat[0].legend(loc="best", fontsize=8)
+    fig.suptitle(f"{robot}: joint phase portraits (grey: transient, red: after settling)")
+    fig.tight_layout()
+    written.append(_save(fig, out_dir / "phase_portraits.png"))
+    plt.close(fig)
+
+    # GRF of the left foot over a steady stride (touchdown to next touchdown of that foot).
+    fig, ax = plt.subplots(figsize=(6, 4))
+    fz = tr["grf"][:, 0, 1]
+    fx = tr["grf"][:, 0, 0]
+    loaded = fz > 1.0
+    onsets = np.flatnonzero(np.diff(loaded.astype(int)) == 1) + 1
+    onsets = onsets[t[onsets] >= settle]
+    if onsets.size >= 2:
+        a, b = onsets[-2], onsets[-1]
+        tt = t[a:b] - t[a]
+        ax.plot(tt, fz[a:b], label="vertical")
+        ax.plot(tt, fx[a:b], label="horizontal")
+        ax.set_xlabel("time from touchdown (s)")
+    ax.set_ylabel(f"{info.sides[0]} foot GRF (N)")
+    ax.legend()
+    ax.set_title(f"{robot}: ground reaction force over a steady stride")
+    fig.tight_layout()
+    written.append(_save(fig, out_dir / "grf_stride.png"))
+    plt.close(fig)
+
+    fig, axes = plt.subplots(len(info.leg_joints), 1, figsize=(8, 2.6 * len(info.leg_joints)),
+                             sharex=True)
+    window = t <= min(t[-1], 2.5 + max(0.0, settle))
+    for ax, kind in zip(np.atleast_1d(axes), info.leg_joints, strict=True):
+        for k, j in enumerate(joints):
+            if j.endswith(f"_{kind}"):
+                ax.plot(t[window], tr["tau"][window, k], lw=0.7, label=j)
+        ax.set_ylabel(f"{kind} torque (Nm)")
+        ax.legend(loc="upper right", fontsize=8)
+    np.atleast_1d(axes)[-1].set_xlabel("time (s)")
+    fig.suptitle(f"{robot}: joint torques")
+    fig.tight_layout()
+    written.append(_save(fig, out_dir / "torques.png"))
+    plt.close(fig)
+
+    fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+    axes[0].plot(t, tr["com"][:, 1])
+    axes[0].set_ylabel("CoM height (m)")
+    axes[1].plot(t, tr["com_vel"][:, 0])
+    axes[1].set_ylabel("CoM speed (m/s)")
+    axes[2].plot(t, tr["pitch"][:, 0])
+    axes[2].set_ylabel("trunk pitch (rad)")
+    axes[2].set_xlabel("time (s)")
+    for ax in axes:
+        ax.axvline(settle, color="0.5", ls="--", lw=0.7)
+        for tp in result.push_times:
+            ax.axvline(tp, color="C3", lw=0.7)
+    fig.suptitle(f"{robot}: CoM height, speed, trunk pitch (dashed: settled; red: pushes)")
+    fig.tight_layout()
+    written.append(_save(fig, out_dir / "com_trajectory.png"))
+    plt.close(fig)
+    return written
+
+
+def _save(fig: Any, path: Path) -> Path:
+    fig.savefig(path, dpi=110)
+    return path
+
+
+class _VideoWriter:
+    def __init__(self, model: mujoco.MjModel, path: Path, fps: int) -> None:
+        import imageio
+
+        self.renderer = mujoco.Renderer(model, 480, 640)
+        self.writer = imageio.get_writer(str(path), fps=fps)
+        self.camera = model.camera("track").id
+
+    def __call__(self, data: mujoco.MjData) -> None:
+        self.renderer.update_scene(data, camera=self.camera)
+        self.writer.append_data(self.renderer.render())
+
+    def close(self) -> None:
+        self.writer.close()
+        self.renderer.close()
+
+
+def record_video(robot: str, terrain: Terrain, controller_factory: ControllerFactory, seed: int,
+                 seconds: float, path: Path, push: Sequence[Push] = ()) -> EpisodeResult:
+    """Run one episode and write it as an mp4 (30 fps) from the tracking camera."""
+    fps = 30
+    holder: dict[str, _VideoWriter] = {}
+
+    def factory(model: mujoco.MjModel) -> Any:
+        holder["video"] = _VideoWriter(model, path, fps)
+        return controller_factory(model)
+
+    def frame(data: mujoco.MjData) -> None:
+        holder["video"](data)
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        return run_episode(robot, terrain, factory, seed, seconds, push=push,
+                           frame_callback=frame, frame_every=int(round(1.0 / (fps * 1e-3))))
+    finally:
+        if "video" in holder:
+            holder["video"].close()
+
+
+# --- CLI ----------------------------------------------------------------------------------------
+def _parse_params(robot: str, items: Sequence[str]) -> Any:
+    from dataclasses import fields, replace
+
+    base = default_params(robot)
+    valid = {f.name: f for f in fields(base)}
+    changes: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or key not in valid:
+            raise ValueError(f"bad --param {item!r}; valid keys: {sorted(valid)}")
+        current = getattr(base, key)
+        if value.lower() == "none":
+            changes[key] = None
+        elif isinstance(current, bool):
+            changes[key] = value.lower() in ("1", "true", "yes")
+        elif isinstance(current, int):
+            changes[key] = int(value)
+        else:
+            changes[key] = float(value)
+    return replace(base, **changes)
+
+
+def _fmt(v: Any, nd: int = 2) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return f"{v:.{nd}f}"
+    return str(v)
+
+
+def summarize(results: Sequence[EpisodeResult]) -> dict[str, Any]:
+    """Aggregate of a batch: success count and medians of the metrics."""
+    def median(name: str) -> float | None:
+        vals = [getattr(r, name) for r in results if getattr(r, name) is not None]
+        return float(np.median(vals)) if vals else None
+
+    kinds = sorted({k for r in results for k in r.torque_ranges})
+    ranges = {}
+    for kind in kinds:
+        lows = [r.torque_ranges[kind][0] for r in results if kind in r.torque_ranges]
+        highs = [r.torque_ranges[kind][1] for r in results if kind in r.torque_ranges]
+        ranges[kind] = (float(np.median(lows)), float(np.median(highs)))
+    pitches = [r.trunk_pitch_range for r in results if r.trunk_pitch_range is not None]
+    return {
+        "episodes": len(results),
+        "successes": sum(r.success for r in results),
+        "median_distance": median("distance"),
+        "median_speed": median("mean_speed"),
+        "median_settling_time": median("settling_time"),
+        "median_settling_steps": median("settling_steps"),
+        "settled": sum(r.settling_time is not None for r in results),
+        "median_step_period": median("step_period"),
+        "median_torque_ranges": ranges,
+        "median_pitch_range": (tuple(float(np.median([p[i] for p in pitches])) for i in (0, 1))
+                               if pitches else None),
+        "max_friction_ratio": max((r.max_friction_ratio for r in results
+                                   if r.max_friction_ratio is not None), default=None),
+        "median_double_peak_share": median("double_peak_share"),
+        "median_cost_of_transport": median("cost_of_transport"),
+    }
+
+
+def print_table(results: Sequence[EpisodeResult], summary: dict[str, Any]) -> None:
+    kinds = sorted({k for r in results for k in r.torque_ranges})
+    head = ["seed", "ok", "t", "steps", "dist", "speed", "settle_s", "settle_n", "period"]
+    head += [f"{k}_p1..p99" for k in kinds] + ["pitch_p1..p99", "max|Fx/Fz|", "2peak", "CoT"]
+    print(" | ".join(head))
+    for r in results:
+        row = [str(r.seed), "yes" if r.success else "NO", _fmt(r.time, 1), str(r.steps),
+               _fmt(r.distance), _fmt(r.mean_speed), _fmt(r.settling_time),
+               _fmt(r.settling_steps), _fmt(r.step_period, 3)]
+        for k in kinds:
+            lo_hi = r.torque_ranges.get(k)
+            row.append(f"[{lo_hi[0]:.1f}, {lo_hi[1]:.1f}]" if lo_hi else "-")
+        pr = r.trunk_pitch_range
+        row.append(f"[{pr[0]:.3f}, {pr[1]:.3f}]" if pr else "-")
+        row += [_fmt(r.max_friction_ratio), _fmt(r.double_peak_share), _fmt(r.cost_of_transport)]
+        if r.fall_reason:
+            row.append(f"({r.fall_reason})")
+        print(" | ".join(row))
+    print(f"success {summary['successes']}/{summary['episodes']}; settled {summary['settled']}; "
+          f"median speed {_fmt(summary['median_speed'])} m/s; median settling "
+          f"{_fmt(summary['median_settling_time'])} s "
+          f"({_fmt(summary['median_settling_steps'], 0)} steps); period "
+          f"{_fmt(summary['median_step_period'], 3)} s; max |Fx/Fz| "
+          f"{_fmt(summary['max_friction_ratio'])}; double-peak share "
+          f"{_fmt(summary['median_double_peak_share'])}; CoT "
+          f"{_fmt(summary['median_cost_of_transport'])}")
+    for k, (lo, hi) in summary["median_torque_ranges"].items():
+        print(f"  median steady {k} torque p1..p99: [{lo:.1f}, {hi:.1f}] Nm")
+    if summary["median_pitch_range"]:
+        lo, hi = summary["median_pitch_range"]
+        print(f"  median steady trunk pitch p1..p99: [{lo:.3f}, {hi:.3f}] rad")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--robot", choices=ROBOTS, default="five_link")
+    parser.add_argument("--terrain", choices=sorted(TERRAINS), default="flat")
+    parser.add_argument("--mapping", choices=MAPPINGS, default="jt")
+    parser.add_argument("--seeds", type=int, default=5, help="episodes, seeds 0..N-1")
+    parser.add_argument("--seconds", type=float, default=20.0)
+    parser.add_argument("--steps", type=int, default=None, help="stop at N touchdowns")
+    parser.add_argument("--push", choices=("none", "thesis"), default="none")
+    parser.add_argument("--push-sweep", action="store_true")
+    parser.add_argument("--amplitude", type=float, default=None,
+                        help="thesis sine amplitude override (m)")
+    parser.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
+                        help="override a controller parameter (repeatable)")
+    parser.add_argument("--json", action="store_true")
+    parser.add_argument("--figures", action="store_true",
+                        help="write PNGs of seed 0 under docs/figures/<robot>/")
+    parser.add_argument("--figure-dir", type=Path, default=None)
+    parser.add_argument("--video", type=Path, default=None, help="mp4 of seed 0")
+    args = parser.parse_args(argv)
+    if args.seeds < 1:
+        parser.error(f"--seeds must be >= 1, got {args.seeds}")
+    try:
+        params = _parse_params(args.robot, args.param) if args.param else None
+    except ValueError as err:
+        parser.error(str(err))
+    factory = make_controller_factory(args.robot, args.mapping, params)
+    pushes = THESIS_PUSHES if args.push == "thesis" else ()
+
+    results = []
+    for seed in range(args.seeds):
+        terrain = make_episode_terrain(args.robot, args.terrain, seed, args.amplitude)
+        record = args.figures and seed == 0
+        res = run_episode(args.robot, terrain, factory, seed, args.seconds, push=pushes,
+                          steps=args.steps, record=record)
+        results.append(res)
+        if record:
+            out_dir = args.figure_dir or (Path(__file__).resolve().parents[1] / "docs" /
+                                          "figures" / args.robot)
+            for p in write_figures(res, args.robot, out_dir):
+                print(f"wrote {p}", file=sys.stderr)
+    summary = summarize(results)
+    output: dict[str, Any] = {"args": {k: (str(v) if isinstance(v, Path) else v)
+                                       for k, v in vars(args).items()},
+                              "summary": summary, "episodes": [r.summary() for r in results]}
+    if args.push_sweep:
+        terrain = make_episode_terrain(args.robot, args.terrain, 0, args.amplitude)
+        output["push_sweep"] = push_sweep(args.robot, terrain, factory, 0)
+    if args.video is not None:
+        terrain = make_episode_terrain(args.robot, args.terrain, 0, args.amplitude)
+        record_video(args.robot, terrain, factory, 0, args.seconds, args.video, pushes)
+        print(f"wrote {args.video}", file=sys.stderr)
+    if args.json:
+        print(json.dumps(output, indent=1, default=float))
+    else:
+        print_table(results, summary)
+        if "push_sweep" in output:
+            print("push sweep: largest horizontal trunk push survived (N, 0.1 s) by phase:")
+            for direction, by_phase in output["push_sweep"].items():
+                cells = ", ".join(f"{ph:.2f}: {f:.0f}" for ph, f in by_phase.items())
+                print(f"  {direction}: {cells}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
