@@ -1,0 +1,341 @@
+"""One evaluation loop for the reference controller and any trained Stable-Baselines3 model.
+
+A *policy* is anything with SB3's ``predict(obs, state=None, episode_start=None,
+deterministic=True) -> (action, state)``: :class:`bipedenv.policies.ReferencePolicy`, an SB3
+model, or an SB3 model behind its saved observation normalisation (:class:`NormalizedPolicy`).
+:func:`run_episode` plays one seeded episode and returns its :class:`EpisodeMetrics`;
+:func:`evaluate` plays several; :func:`summarize` aggregates them.
+
+Metrics of an episode:
+
+- ``success``: the episode reached its step limit without a fall and with a mean speed of at
+  least ``min_speed`` (so standing still until the time runs out is not a success);
+- ``distance``: forward hip displacement (m); ``mean_speed`` = distance / duration (m/s);
+- ``cost_of_transport``: positive-and-negative mechanical work ``sum |tau * omega| dt`` over
+  the motors, sampled once per env step, divided by ``m g distance`` (dimensionless; ``inf``
+  when the robot did not move forward);
+- ``fall``: the env's fall cause (``"contact:<geom>"``, ``"trunk_height"``, ``"trunk_pitch"``,
+  ``"sim_unstable"``) or ``"none"``.
+
+Episode ``i`` of an evaluation resets the env with ``seed + i``: every episode (and the random
+terrain the env draws at reset) depends only on its seed, never on what ran before it.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import zipfile
+from collections import Counter
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Protocol
+
+import gymnasium as gym
+import numpy as np
+
+import bipedenv  # noqa: F401  (registers the env ids)
+from bipedenv.envs.base import BipedEnv
+
+__all__ = [
+    "DEFAULT_ENV_ID",
+    "EpisodeMetrics",
+    "NormalizedPolicy",
+    "Policy",
+    "REFERENCE",
+    "RUN_FILE",
+    "Summary",
+    "evaluate",
+    "load_policy",
+    "make_env",
+    "policy_env_kwargs",
+    "run_episode",
+    "summarize",
+]
+
+DEFAULT_ENV_ID = "BTSLIPWalker7Link-v0"
+REFERENCE = "reference"
+# Written by bipedenv.training next to the model: algorithm, env id and env kwargs of the run.
+RUN_FILE = "run.json"
+# Below this mean speed an episode that survived is "standing", not walking (m/s).
+MIN_SPEED = 0.2
+GRAVITY = 9.81
+# SB3 algorithms a saved model may come from, by the module its policy class lives in.
+_ALGOS = ("ppo", "sac")
+
+
+class Policy(Protocol):
+    def predict(self, observation: np.ndarray, state: Any = None,
+                episode_start: np.ndarray | None = None,
+                deterministic: bool = True) -> tuple[np.ndarray, Any]: ...
+
+
+@dataclass(frozen=True)
+class EpisodeMetrics:
+    """What one episode measured (see the module docstring)."""
+
+    seed: int
+    success: bool
+    distance: float
+    duration: float
+    mean_speed: float
+    cost_of_transport: float
+    fall: str
+    steps: int
+    episode_return: float
+
+    def as_dict(self) -> dict[str, Any]:
+        out = asdict(self)
+        # JSON has no inf: a robot that never moved forward has no cost of transport.
+        if not math.isfinite(out["cost_of_transport"]):
+            out["cost_of_transport"] = None
+        return out
+
+
+@dataclass(frozen=True)
+class Summary:
+    """Aggregate of several episodes; the cost of transport averages the finite ones."""
+
+    episodes: int
+    success_rate: float
+    distance_mean: float
+    distance_std: float
+    speed_mean: float
+    cost_of_transport_mean: float | None
+    return_mean: float
+    falls: dict[str, int] = field(default_factory=dict)
+
+    def as_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def summarize(results: Sequence[EpisodeMetrics]) -> Summary:
+    if not results:
+        raise ValueError("cannot summarise zero episodes")
+    distance = np.array([r.distance for r in results])
+    cot = [r.cost_of_transport for r in results if math.isfinite(r.cost_of_transport)]
+    falls = Counter(r.fall for r in results if r.fall != "none")
+    return Summary(
+        episodes=len(results),
+        success_rate=float(np.mean([r.success for r in results])),
+        distance_mean=float(distance.mean()),
+        distance_std=float(distance.std()),
+        speed_mean=float(np.mean([r.mean_speed for r in results])),
+        cost_of_transport_mean=float(np.mean(cot)) if cot else None,
+        return_mean=float(np.mean([r.episode_return for r in results])),
+        falls=dict(sorted(falls.items())),
+    )
+
+
+def make_env(env_id: str = DEFAULT_ENV_ID, max_episode_steps: int | None = None,
+             **env_kwargs: Any) -> gym.Env:
+    """``gymnasium.make`` for a bipedenv id, with a ValueError naming the ids for a wrong one."""
+    ids = sorted(bipedenv.ENV_IDS)
+    if env_id not in ids:
+        raise ValueError(f"unknown env id {env_id!r}; valid choices: {ids}")
+    if max_episode_steps is not None and max_episode_steps < 1:
+        raise ValueError(f"max_episode_steps must be >= 1, got {max_episode_steps!r}")
+    return gym.make(env_id, max_episode_steps=max_episode_steps, **env_kwargs)
+
+
+class NormalizedPolicy:
+    """An SB3 model behind the observation normalisation it was trained with.
+
+    ``normalizer`` is an unpickled :class:`stable_baselines3.common.vec_env.VecNormalize` (its
+    running statistics only; it needs no env for ``normalize_obs``).
+    """
+
+    def __init__(self, model: Any, normalizer: Any = None) -> None:
+        self.model = model
+        self.normalizer = normalizer
+
+    def predict(self, observation: np.ndarray, state: Any = None,
+                episode_start: np.ndarray | None = None,
+                deterministic: bool = True) -> tuple[np.ndarray, Any]:
+        obs = np.asarray(observation, dtype=np.float32)
+        if self.normalizer is not None:
+            obs = self.normalizer.normalize_obs(obs).astype(np.float32)
+        return self.model.predict(obs, state=state, episode_start=episode_start,
+                                  deterministic=deterministic)
+
+
+def _algo_of(path: Path) -> str:
+    """The SB3 algorithm of a saved model, read from run.json or from the zip's policy class."""
+    run = _run_info(path)
+    if run.get("algo") in _ALGOS:
+        return str(run["algo"])
+    try:
+        with zipfile.ZipFile(path) as archive:
+            data = json.loads(archive.read("data"))
+    except (OSError, KeyError, zipfile.BadZipFile, json.JSONDecodeError) as err:
+        raise ValueError(f"{path} is not a Stable-Baselines3 model zip: {err}") from err
+    module = str(data.get("policy_class", {}).get("__module__", ""))
+    for algo in _ALGOS:
+        if f".{algo}." in module:
+            return algo
+    raise ValueError(f"cannot tell the algorithm of {path} (policy module {module!r}); "
+                     f"valid choices: {list(_ALGOS)}")
+
+
+def _run_info(path: Path) -> dict[str, Any]:
+    run = path.parent / RUN_FILE
+    if not run.is_file():
+        # checkpoints live one folder below the run
+        run = path.parent.parent / RUN_FILE
+    if run.is_file():
+        return dict(json.loads(run.read_text()))
+    return {}
+
+
+def normalizer_path(model_path: Path) -> Path | None:
+    """The VecNormalize statistics saved with ``model_path`` (final model, best model or a
+    CheckpointCallback checkpoint), or None when the run did not normalise."""
+    stem = model_path.stem
+    candidates = [
+        model_path.with_name(f"{stem}_vecnormalize.pkl"),
+        # CheckpointCallback: rl_model_1000_steps.zip -> rl_model_vecnormalize_1000_steps.pkl
+        model_path.with_name(stem.replace("_model_", "_model_vecnormalize_", 1) + ".pkl"),
+        model_path.with_name("vecnormalize.pkl"),
+    ]
+    return next((c for c in candidates if c.is_file()), None)
+
+
+def policy_env_kwargs(spec: str) -> tuple[str | None, dict[str, Any]]:
+    """The env id and env kwargs a policy was trained with (``(None, {})`` for the reference):
+    an evaluation must build the same observation and action spaces."""
+    if spec == REFERENCE:
+        return None, {}
+    run = _run_info(_model_path(spec))
+    return run.get("env_id"), dict(run.get("env_kwargs", {}))
+
+
+def _model_path(spec: str) -> Path:
+    path = Path(spec)
+    if path.suffix != ".zip":
+        raise ValueError(f"policy must be {REFERENCE!r} or a path to a model .zip, got {spec!r}")
+    if not path.is_file():
+        raise ValueError(f"no model file at {path}")
+    return path
+
+
+def load_policy(spec: str, env: gym.Env) -> Policy:
+    """``"reference"`` (the analytical controller of ``env``) or a saved SB3 model ``PATH.zip``
+    (with its VecNormalize statistics when they were saved beside it)."""
+    if spec == REFERENCE:
+        from bipedenv.policies import ReferencePolicy
+
+        return ReferencePolicy(env)
+    import pickle
+
+    from stable_baselines3 import PPO, SAC
+
+    path = _model_path(spec)
+    algo = {"ppo": PPO, "sac": SAC}[_algo_of(path)]
+    model = algo.load(path, device="cpu")
+    if model.observation_space.shape != env.observation_space.shape:
+        raise ValueError(
+            f"model {path} expects observations of shape {model.observation_space.shape}, the "
+            f"env gives {env.observation_space.shape}: evaluate it with the env kwargs it was "
+            "trained with (action_mode, terrain_scan_points, ...)"
+        )
+    stats = normalizer_path(path)
+    normalizer = None
+    if stats is not None:
+        with stats.open("rb") as fh:
+            normalizer = pickle.load(fh)
+        normalizer.training = False
+    return NormalizedPolicy(model, normalizer)
+
+
+def _biped(env: gym.Env) -> BipedEnv:
+    unwrapped = env.unwrapped
+    if not isinstance(unwrapped, BipedEnv):
+        raise ValueError(f"the evaluation loop needs a bipedenv env, got {type(unwrapped)!r}")
+    return unwrapped
+
+
+def run_episode(env: gym.Env, policy: Policy, seed: int, *, min_speed: float = MIN_SPEED,
+                deterministic: bool = True,
+                on_step: Callable[[dict[str, Any]], None] | None = None) -> EpisodeMetrics:
+    """Play one episode from ``env.reset(seed=seed)`` to its end; ``on_step(info)`` sees every
+    step's info (figures, traces)."""
+    biped = _biped(env)
+    obs, info = env.reset(seed=int(seed))
+    x0, t0 = float(info["x_position"]), float(info["time"])
+    data = biped.data
+    work = 0.0
+    total = 0.0
+    steps = 0
+    fall = "none"
+    state: Any = None
+    episode_start = np.ones((1,), dtype=bool)
+    truncated = terminated = False
+    while not (terminated or truncated):
+        action, state = policy.predict(obs, state=state, episode_start=episode_start,
+                                       deterministic=deterministic)
+        episode_start = np.zeros((1,), dtype=bool)
+        obs, reward, terminated, truncated, info = env.step(action)
+        steps += 1
+        total += float(reward)
+        work += float(np.sum(np.abs(data.actuator_force * data.actuator_velocity))) * biped.dt
+        if on_step is not None:
+            on_step(info)
+        if terminated:
+            fall = str(info.get("fall") or "terminated")
+    distance = float(info["x_position"]) - x0
+    duration = float(info["time"]) - t0
+    speed = distance / duration if duration > 0 else 0.0
+    weight = biped.physics.total_mass * GRAVITY
+    cot = work / (weight * distance) if distance > 0 else math.inf
+    return EpisodeMetrics(
+        seed=int(seed),
+        success=bool(truncated and not terminated and speed >= min_speed),
+        distance=distance,
+        duration=duration,
+        mean_speed=speed,
+        cost_of_transport=cot,
+        fall=fall,
+        steps=steps,
+        episode_return=total,
+    )
+
+
+def evaluate(
+    policy: str | Policy,
+    env_id: str = DEFAULT_ENV_ID,
+    episodes: int = 10,
+    seed: int = 0,
+    env_kwargs: Mapping[str, Any] | None = None,
+    max_episode_steps: int | None = None,
+    seeds: Iterable[int] | None = None,
+    min_speed: float = MIN_SPEED,
+    progress: bool = False,
+) -> list[EpisodeMetrics]:
+    """Play ``episodes`` episodes (seeds ``seed .. seed + episodes - 1``, or ``seeds``).
+
+    ``policy``: ``"reference"``, a model path, or a policy object. For a model path, the env
+    kwargs it was trained with come first and ``env_kwargs`` override them.
+    """
+    kwargs: dict[str, Any] = {}
+    if isinstance(policy, str):
+        _, trained = policy_env_kwargs(policy)
+        kwargs.update(trained)
+    kwargs.update(env_kwargs or {})
+    if seeds is not None:
+        seed_list = [int(s) for s in seeds]
+    else:
+        seed_list = [seed + i for i in range(episodes)]
+    if not seed_list:
+        raise ValueError("episodes must be >= 1")
+    env = make_env(env_id, max_episode_steps=max_episode_steps, **kwargs)
+    try:
+        agent = load_policy(policy, env) if isinstance(policy, str) else policy
+        iterator: Iterable[int] = seed_list
+        if progress:
+            from tqdm import tqdm
+
+            iterator = tqdm(seed_list, desc="episodes", unit="ep")
+        return [run_episode(env, agent, s, min_speed=min_speed) for s in iterator]
+    finally:
+        env.close()
