@@ -8,6 +8,8 @@ that specifies the env; this module keeps the code. Observables come from
 
 from __future__ import annotations
 
+import os
+import sys
 from collections.abc import Sequence
 from importlib import resources
 from typing import Any
@@ -28,6 +30,19 @@ from bipedenv.terrain import Terrain, make_terrain
 __all__ = ["BipedEnv", "INITIAL_STATES"]
 
 INITIAL_STATES: tuple[str, ...] = ("gait", "standing")
+
+
+def _has_display() -> bool:
+    """Whether a window can open (``render_mode="human"``): GLFW aborts the process without one."""
+    if sys.platform in ("darwin", "win32"):
+        return True
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+# "human" is offered only where a window can open, so tools that try every declared mode
+# (gymnasium's check_env) work headless.
+RENDER_MODES: tuple[str, ...] = ("rgb_array", "depth_array") + (
+    ("human",) if _has_display() else ())
 # Observation bounds (the observation is clipped to them): far outside anything a walk reaches,
 # finite so the space is a bounded Box.
 _MAX_HEIGHT = 2.0  # m
@@ -59,7 +74,7 @@ def _range(name: str, value: Sequence[float]) -> tuple[float, float]:
 class BipedEnv(MujocoEnv, utils.EzPickle):
     """A planar biped walking on a terrain; see :class:`~bipedenv.envs.BTSLIPWalkerEnv`."""
 
-    metadata = {"render_modes": ["human", "rgb_array", "depth_array"], "render_fps": 100}
+    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 100}
 
     def __init__(
         self,
@@ -111,8 +126,11 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         self._robot = _choice("robot", robot, ROBOTS)
         self._action_mode = _choice("action_mode", action_mode, ACTION_MODES)
         self._initial_state = _choice("initial_state", initial_state, INITIAL_STATES)
+        if render_mode == "human" and "human" not in RENDER_MODES:
+            raise ValueError("render_mode 'human' needs a display (DISPLAY is unset); valid "
+                             f"choices here: {list(RENDER_MODES)}")
         if render_mode is not None:
-            _choice("render_mode", render_mode, self.metadata["render_modes"])
+            _choice("render_mode", render_mode, ("human", *RENDER_MODES))
         if isinstance(terrain, Terrain):
             if terrain_kwargs:
                 raise ValueError("terrain_kwargs apply to a terrain name, not a Terrain object")
@@ -150,6 +168,7 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         self._friction = float(friction)
         self._randomization = Randomization(friction_range, mass_scale_range, motor_strength_range)
         self._exclude_x_position = bool(exclude_x_position)
+        self._frame_skip = int(frame_skip)
         self._scan_offsets = terrain_scan_spacing * np.arange(1, terrain_scan_points + 1)
         self._pushes = PushGenerator(
             [as_push(p) for p in pushes], push_rate, _range("push_magnitude_range",
@@ -160,14 +179,13 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         MujocoEnv.__init__(
             self,
             str(resources.files("bipedenv.assets.mjcf").joinpath(f"{robot}.xml")),
-            int(frame_skip),
+            self._frame_skip,
             observation_space=None,
             render_mode=render_mode,
             width=width,
             height=height,
             camera_name=camera_name,
         )
-        self.metadata = {**self.metadata, "render_fps": int(np.round(1.0 / self.dt))}
 
         model = self.model
         self.physics = BipedPhysics(self.biped, self.data)
@@ -201,6 +219,9 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         model = self.biped.model
         model.vis.global_.offwidth = max(model.vis.global_.offwidth, self.width)
         model.vis.global_.offheight = max(model.vis.global_.offheight, self.height)
+        # The video rate is the policy rate; MujocoEnv checks it right after this returns.
+        fps = int(np.round(1.0 / (model.opt.timestep * self._frame_skip)))
+        self.metadata = {**self.metadata, "render_fps": fps}
         return model, mujoco.MjData(model)
 
     def _set_action_space(self) -> spaces.Box:
