@@ -313,7 +313,12 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         x_before = phys.hip_x
         ctrl_cost, unstable = self._simulate(act)
         if not unstable:
-            mujoco.mj_forward(self.model, self.data)  # derived quantities at the new state
+            # Derived quantities (sites, contacts, CoM) at the new state for the observation.
+            # The touch sensors the controller reads keep their in-loop values, so the physics
+            # loop stays exactly the plain mj_step1 / controller / mj_step2 loop.
+            sensors = self.data.sensordata.copy()
+            mujoco.mj_forward(self.model, self.data)
+            self.data.sensordata[:] = sensors
         fall = "sim_unstable" if unstable else self._fall_cause()
         terminated = bool(fall)
         x_velocity = 0.0 if unstable else rewards.forward_progress(x_before, phys.hip_x, self.dt)
