@@ -58,7 +58,7 @@ class FiveLinkParams:
 
     Thesis values that were changed (why: ``docs/thesis-notes.md``):
 
-    * ``c_sw`` 20 Nm/rad and ``d_sw`` 3 Nm s/rad: thesis ``c_sw = 10`` with damping 1
+    * ``c_sw`` 60 Nm/rad and ``d_sw`` 6 Nm s/rad: thesis ``c_sw = 10`` with damping 1
       (underdamped, 5-12 degrees of touchdown overshoot).
     * ``pitch_ref`` -0.09 rad: the thesis states no pitch reference for the 5-link, but its
       trunk band [-0.095, -0.085] rad is what this lean reproduces; with 0 it does not walk.
@@ -74,14 +74,15 @@ class FiveLinkParams:
     rest_length: float = 0.37  # L0, m (thesis)
     c: float = 10.0  # FDC pitch gain (thesis)
     d: float = 1.0  # FDC pitch-rate gain, s (thesis)
-    c_sw: float = 20.0  # swing angle gain, Nm/rad (thesis 10)
-    d_sw: float = 3.0  # swing angle damping, Nm s/rad (thesis 1, sign as a damper)
+    c_sw: float = 60.0  # swing angle gain, Nm/rad (thesis 10)
+    d_sw: float = 6.0  # swing angle damping, Nm s/rad (thesis 1, sign as a damper)
     mu: float = 0.5  # VBLA (thesis)
     pitch_ref: float = -0.09  # trunk pitch target, rad (not in the thesis for the 5-link)
     retracted_fraction: float = 0.8  # L_d = 0.8 L0 while retracted (thesis)
     extend_angle: float = math.pi / 18  # extend once psi_sw > pi/18 (thesis) ...
     extend_lead: float = 0.1  # ... or once within this of the VBLA target, rad (gap fix)
-    touchdown_preload: float = 0.0  # stance rest length >= touchdown length + this, m
+    touchdown_preload: float = 0.0  # stance rest length vs touchdown length + this, m
+    rest_from_touchdown: bool = False  # stance rest length = L_td + preload (else max(L0, ..))
     friction: float | None = None  # estimated friction for the GRF cone (None: unilateral only)
     beta_margin: float = 0.05  # keep beta this far inside the feasible set, rad
     touch_threshold: float = 2.0  # foot touch force that counts as contact, N
@@ -306,8 +307,7 @@ class FiveLinkController:
         stance, swing = (left, right) if left.leg.dz >= right.leg.dz else (right, left)
         stance.mode = "stance"
         stance.contact = True
-        stance.rest = max(self.params.rest_length,
-                          stance.leg.length + self.params.touchdown_preload)
+        stance.rest = self._stance_rest(stance.leg.length)
         stance.since = t
         swing.mode = "swing"
         swing.since = t
@@ -335,10 +335,15 @@ class FiveLinkController:
                         self._begin_swing(other, t)
                 leg.mode = "stance"
                 leg.since = t
-                leg.rest = max(p.rest_length, leg.leg.length + p.touchdown_preload)
+                leg.rest = self._stance_rest(leg.leg.length)
                 st.stance = leg.side
                 st.steps += 1
         st.double_support = any(leg.mode == "trailing" for leg in self.legs)
+
+    def _stance_rest(self, touchdown_length: float) -> float:
+        p = self.params
+        engaged = touchdown_length + p.touchdown_preload
+        return engaged if p.rest_from_touchdown else max(p.rest_length, engaged)
 
     def _begin_swing(self, leg: _Leg, t: float) -> None:
         leg.mode = "swing"

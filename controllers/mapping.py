@@ -75,10 +75,10 @@ class OperationalSpaceMapping:
                            constraint_jacobian: np.ndarray | None = None) -> np.ndarray:
         """Generalised forces ``tau`` (nv,) realising ``task_force`` on ``task_jacobian``.
 
-        Needs the inertia matrix (after ``mj_step1`` / ``mj_forward``). ``constraint_jacobian`` (k, nv)
-        are the ground-held foot points; None or 0 rows: unconstrained (flight). The entries on
-        unactuated dofs are zero up to round-off whenever ``(I - B) N`` spans the unactuated
-        dofs; callers apply only the actuated entries.
+        Needs the inertia matrix (after ``mj_step1`` / ``mj_forward``). ``constraint_jacobian``
+        (k, nv) are the ground-held foot points; None or 0 rows: unconstrained (flight). The
+        entries on unactuated dofs are zero up to round-off whenever ``(I - B) N`` spans the
+        unactuated dofs; callers apply only the actuated entries.
         """
         jac = np.atleast_2d(np.asarray(task_jacobian, dtype=float))
         force = np.asarray(task_force, dtype=float).reshape(-1)
