@@ -215,12 +215,15 @@ class RoughGround:
 
 @dataclass(frozen=True)
 class Push:
-    """Constant external force ``(fx, fy)`` [N] on the trunk CoM during ``[t0, t0 + duration)``."""
+    """Constant external force ``(fx, fy)`` [N] on the trunk during ``[t0, t0 + duration)``."""
 
     t0: float
     duration: float
     fx: float
     fy: float
+    offset: float = 0.0
+    """Signed distance [m] along the trunk axis from the CoM to the point of application
+    (0: the CoM, no moment; ``-r_h``: the hip, where the legs attach)."""
 
     def __post_init__(self) -> None:
         _check_positive("duration", self.duration)
@@ -527,13 +530,8 @@ def simulate(
     counts = {"vlo": 0, "ds_mid": 0, "touchdown": 0}
     breaks = sorted({b for ps in pushes for b in (ps.t0, ps.t0 + ps.duration)})
 
-    def push_force(tm: float) -> tuple[float, float]:
-        fx = fy = 0.0
-        for ps in pushes:
-            if ps.t0 <= tm < ps.t0 + ps.duration:
-                fx += ps.fx
-                fy += ps.fy
-        return fx, fy
+    def active_pushes(tm: float) -> list[tuple[float, float, float]]:
+        return [(ps.fx, ps.fy, ps.offset) for ps in pushes if ps.t0 <= tm < ps.t0 + ps.duration]
 
     def finish(fell: bool, reason: str) -> SimResult:
         return SimResult(
@@ -553,14 +551,18 @@ def simulate(
     for _ in range(max_phases):
         if t >= t_end - 1e-12:
             return finish(False, "t_end")
-        fx_ext, fy_ext = push_force(t)
+        ext = active_pushes(t)  # constant over the segment: pushes start and end at its bounds
         seg_end = min([t_end] + [b for b in breaks if b > t + 1e-12])
         cur_feet = list(feet)
 
-        def rhs(_t: float, Z: np.ndarray, cur_feet=cur_feet, fx_ext=fx_ext, fy_ext=fy_ext):
+        def rhs(_t: float, Z: np.ndarray, cur_feet=cur_feet, ext=ext):
             geoms = [leg_geometry(Z, xf, yf, r_h) for _, xf, yf in cur_feet]
-            fx, fy, mz = fx_ext, fy_ext - m * grav, 0.0
+            fx, fy, mz = 0.0, -m * grav, 0.0
             s, c = math.sin(Z[2]), math.cos(Z[2])
+            for pfx, pfy, off in ext:
+                fx += pfx
+                fy += pfy
+                mz += off * (c * pfy - s * pfx)
             for g, (f_s, tau) in zip(geoms, controller.leg_forces(Z, geoms), strict=True):
                 L, ca, sa = g[0], g[1], g[2]
                 fxi = f_s * ca + tau / L * sa

@@ -205,6 +205,8 @@ class CombinedController(VPPController):
     ) -> list[float]:
         p, f = self.p, self.fl
         k0 = p.k
+        if not geoms:  # flight: nothing to actuate
+            return []
         s = X[0] - self.x_ref
         yb, dyb, ddyb = self.ref.y(s)
         xdb, dxdb = self.ref.xd(s)

@@ -1,0 +1,539 @@
+"""BTSLIP template analysis (thesis chapter 2): periodic gait, eigenvalues, pushes, FDC, basins.
+
+    python baselines/template_analysis.py [--json] [--out DIR] [--quick]
+
+Prints a table (or one JSON object with ``--json``) and writes PNG figures under ``--out``
+(default docs/figures/template/). ``--quick`` shrinks the scans, sweeps and basin sample so the
+run takes seconds (used by the tests); the headline experiments are the same in both modes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from bipedenv.controllers.btslip import (  # noqa: E402
+    BTSLIPParams,
+    FDCController,
+    FDCParams,
+    PeriodicGait,
+    Push,
+    RoughGround,
+    SimResult,
+    VPPController,
+    VPPParams,
+    find_periodic_gait,
+    leg_geometry,
+    nontrivial_eigenvalues,
+    return_map_jacobian,
+    simulate,
+    state_to_vlo,
+    vlo_to_state,
+)
+from bipedenv.controllers.btslip_control import (  # noqa: E402
+    CombinedController,
+    DLQRWeights,
+    FLGains,
+    GaitReference,
+    design_dlqr,
+    linearise_gait,
+)
+
+THESIS_EIGENVALUES = [(0.9992, 0.0), (0.074, 0.9693), (0.074, -0.9693), (0.6387, 0.7400),
+                      (0.6387, -0.7400)]
+K_NOMINAL = 18000.0
+"""Leg stiffness [N/m] of the VPP gait: reproduces the thesis eigenvalues (SPEC §1)."""
+V_NOMINAL = 1.1555
+"""VLO speed [m/s] of the VPP gait (SPEC §1)."""
+K_FDC = 12000.0
+"""Leg stiffness [N/m] for FDC + VBLA: the thesis gives none; 10-12 kN/m pass all its tests."""
+FL_GAINS = FLGains(k1=40.0, k2=400.0, k3=20.0)
+"""FL error dynamics at 20 rad/s (critical), speed error at 20 1/s; the thesis gives no gains."""
+SIM_RTOL, SIM_ATOL = 1e-7, 1e-9
+"""Long runs use RK45 at these tolerances; the return map uses DOP853 at 1e-12."""
+VPP_PUSHES = (Push(5.0, 0.2, -100.0, 300.0), Push(10.0, 0.2, -100.0, 300.0))
+FDC_PUSHES = (Push(1.0, 0.3, 30.0, 100.0, offset=-0.1), Push(5.0, 0.3, 30.0, 100.0, offset=-0.1))
+"""The thesis applies them "to the right foot"; a massless leg passes that on at the hip, so
+they act at the hip (r_h = 0.1 m below the CoM) and also pitch the trunk."""
+BASIN_SCALE = (0.01, 0.05, 0.1, 0.1, 0.3)
+"""Half-widths of the uniform box of VLO perturbations (y, phi, xdot, ydot, phidot)."""
+
+
+def run(params: BTSLIPParams, ctrl, X0: np.ndarray, **kw) -> SimResult:  # noqa: ANN001
+    kw.setdefault("rtol", SIM_RTOL)
+    kw.setdefault("atol", SIM_ATOL)
+    kw.setdefault("method", "RK45")
+    ctrl.on_vlo(X0)  # the run starts at a VLO: let event-based control (DLQR) act on it
+    return simulate(params, ctrl, X0, [(0, 0.0, 0.0)], **kw)
+
+
+def keeps_walking(res: SimResult, t_end: float) -> bool:
+    """No fall and still stepping at the end (>= 5 VLOs in the last 5 s, so not hopping in place)."""
+    return (not res.fell) and res.t_end >= t_end - 1e-9 and (
+        sum(1 for e in res.vlo if e.t > t_end - 5.0) >= 5
+    )
+
+
+def vlo_errors(res: SimResult, S_star: np.ndarray) -> list[tuple[float, float]]:
+    """(t, max_i |S_i - S*_i|) at every VLO."""
+    return [(e.t, float(np.max(np.abs(state_to_vlo(e.X) - S_star)))) for e in res.vlo]
+
+
+# ----------------------------------------------------------------------------------------------
+
+
+def gait_section(params: BTSLIPParams, vpp: VPPParams) -> tuple[PeriodicGait, dict]:
+    gait = find_periodic_gait(params, V_NOMINAL, vpp)
+    Jm = return_map_jacobian(gait.S, params, VPPController(params, vpp))
+    rest, trivial = nontrivial_eigenvalues(Jm)
+    lam = np.concatenate([[trivial], rest])
+    out = {
+        "k": params.k,
+        "vlo_speed": V_NOMINAL,
+        "alpha0_deg": vpp.alpha0_deg,
+        "r_vpp": vpp.r_vpp,
+        "gamma": vpp.gamma,
+        "fixed_point": dict(zip(("y", "phi", "xdot", "ydot", "phidot"), gait.S.tolist(), strict=True)),
+        "fixed_point_residual": gait.residual,
+        "step_time": gait.step_time,
+        "double_support_time": gait.ds_time,
+        "step_length": gait.step_length,
+        "mean_speed": gait.mean_speed,
+        "eigenvalues": [[float(z.real), float(z.imag)] for z in lam],
+        "eigenvalue_magnitudes": [float(abs(z)) for z in lam],
+        "trivial_eigenvalue_minus_1": float(abs(trivial - 1.0)),
+        "thesis_eigenvalues": [list(z) for z in THESIS_EIGENVALUES],
+    }
+    return gait, out
+
+
+def stability_scan(ks: Sequence[float], vs: Sequence[float], vpp: VPPParams) -> dict:
+    """Largest non-trivial |lambda| over (k, VLO speed); NaN where no symmetric gait exists."""
+    grid = np.full((len(ks), len(vs)), np.nan)
+    for i, k in enumerate(ks):
+        p = BTSLIPParams(k=k)
+        guess = (1.0783, 0.085)
+        for j, v in enumerate(vs):
+            try:
+                g = find_periodic_gait(p, v, vpp, guess=guess, rtol=1e-10, atol=1e-12)
+                Jm = return_map_jacobian(g.S, p, VPPController(p, vpp), h=1e-5, rtol=1e-10,
+                                         atol=1e-12)
+            except RuntimeError:
+                continue
+            guess = (g.S[0], g.S[4])
+            grid[i, j] = float(np.max(np.abs(nontrivial_eigenvalues(Jm)[0])))
+    return {"k": list(ks), "vlo_speed": list(vs), "max_nontrivial_abs_eig": grid.tolist()}
+
+
+def push_section(gait: PeriodicGait, quick: bool) -> tuple[dict, dict[str, SimResult]]:
+    p = gait.params
+    J_S, J_d = linearise_gait(gait)
+    w = DLQRWeights()
+    K, _ = design_dlqr(J_S, J_d, w.Q, w.R)
+    rho_open = float(np.max(np.abs(np.linalg.eigvals(J_S))))
+    rho_closed = float(np.max(np.abs(np.linalg.eigvals(J_S - J_d @ K))))
+    ref = GaitReference(gait)
+    X0 = vlo_to_state(gait.S, p)
+
+    def make(name: str):  # noqa: ANN202
+        if name == "vpp":
+            return VPPController(p, gait.vpp)
+        return CombinedController(
+            gait, K, ref, fl=FL_GAINS, weights=w,
+            use_dlqr=name in ("combined", "dlqr_only"), use_fl=name in ("combined", "fl_only"),
+        )
+
+    names = ("vpp", "combined", "dlqr_only", "fl_only")
+    results: dict[str, SimResult] = {}
+    out: dict = {
+        "J_S": J_S.tolist(), "J_delta": J_d.tolist(), "K": K.tolist(),
+        "spectral_radius_open": rho_open, "spectral_radius_closed": rho_closed,
+        "dlqr_weights": asdict(w), "fl_gains": asdict(FL_GAINS), "runs": {},
+    }
+    for name in names:
+        res = run(p, make(name), X0, t_end=20.0, pushes=VPP_PUSHES, max_step=0.01)
+        results[name] = res
+        errs = vlo_errors(res, gait.S)
+        per_push = []
+        for ps in VPP_PUSHES:
+            after = [e for t, e in errs if ps.t0 <= t < ps.t0 + 5.0]
+            per_push.append({
+                "t0": ps.t0,
+                "max_vlo_error_per_stride": after,
+                "max_vlo_error": max(after) if after else None,
+                "last_stride_error": after[-1] if after else None,
+            })
+        out["runs"][name] = {
+            "survived": keeps_walking(res, 20.0), "t_end": res.t_end, "reason": res.reason,
+            "n_vlo": len(res.vlo), "after_push": per_push,
+            "final_vlo_error": errs[-1][1] if errs else None,
+        }
+    # how much the result depends on where in the step the pushes land
+    offsets = np.arange(0.0, 0.41, 0.05 if not quick else 0.2)
+    sweep = {}
+    for name in ("vpp", "combined"):
+        ok = []
+        for dt in offsets:
+            pushes = [Push(ps.t0 + dt, ps.duration, ps.fx, ps.fy, ps.offset) for ps in VPP_PUSHES]
+            ok.append(keeps_walking(run(p, make(name), X0, t_end=20.0, pushes=pushes,
+                                        record=False), 20.0))
+        sweep[name] = {"offsets_s": offsets.tolist(), "survived": ok, "share": float(np.mean(ok))}
+    out["push_phase_sweep"] = sweep
+    out["_K"] = K
+    out["_ref"] = ref
+    return out, results
+
+
+def fdc_section(gait: PeriodicGait, quick: bool) -> tuple[dict, dict[str, SimResult]]:
+    p = BTSLIPParams(k=K_FDC)
+    fdc = FDCParams()
+    X0 = vlo_to_state(gait.S, p)
+    runs = {
+        "flat": {},
+        "push": {"pushes": FDC_PUSHES},
+        "rough": {"ground": RoughGround(h_max=0.02, x_start=1.0, x_end=12.0, seed=0)},
+    }
+    results: dict[str, SimResult] = {}
+    out: dict = {"k": K_FDC, "params": asdict(fdc), "runs": {}}
+    for name, kw in runs.items():
+        res = run(p, FDCController(p, fdc), X0, t_end=20.0, max_step=0.01, **kw)
+        results[name] = res
+        late = res.X[res.t > 15.0]
+        out["runs"][name] = {
+            "survived": keeps_walking(res, 20.0), "t_end": res.t_end, "reason": res.reason,
+            "n_vlo": len(res.vlo),
+            "pitch_range_deg": [float(np.degrees(res.X[:, 2].min())),
+                                float(np.degrees(res.X[:, 2].max()))],
+            "y_range": [float(res.X[:, 1].min()), float(res.X[:, 1].max())],
+            "speed_last_5s": float(np.mean(late[:, 3])) if late.size else None,
+        }
+    seeds = range(1, 11) if not quick else range(1, 3)
+    rough_ok = [
+        keeps_walking(run(p, FDCController(p, fdc), X0, t_end=20.0, record=False,
+                          ground=RoughGround(h_max=0.02, x_start=1.0, x_end=12.0, seed=s)), 20.0)
+        for s in seeds
+    ]
+    offsets = np.arange(0.0, 0.41, 0.05 if not quick else 0.2)
+    push_ok = []
+    for dt in offsets:
+        pushes = [Push(ps.t0 + dt, ps.duration, ps.fx, ps.fy, ps.offset) for ps in FDC_PUSHES]
+        push_ok.append(keeps_walking(run(p, FDCController(p, fdc), X0, t_end=20.0,
+                                         pushes=pushes, record=False), 20.0))
+    out["rough_seed_sweep"] = {"seeds": list(seeds), "survived": rough_ok,
+                               "share": float(np.mean(rough_ok))}
+    out["push_phase_sweep"] = {"offsets_s": offsets.tolist(), "survived": push_ok,
+                               "share": float(np.mean(push_ok))}
+    return out, results
+
+
+def basin_section(gait: PeriodicGait, K: np.ndarray, ref: GaitReference, n: int,
+                  seed: int = 0) -> dict:
+    """Share of perturbed VLO states from which each controller completes 20 steps."""
+    rng = np.random.default_rng(seed)
+    dS = rng.uniform(-1.0, 1.0, size=(n, 5)) * np.asarray(BASIN_SCALE)
+    p, pf = gait.params, BTSLIPParams(k=K_FDC)
+    makers = {
+        "vpp": lambda: (p, VPPController(p, gait.vpp)),
+        "combined": lambda: (p, CombinedController(gait, K, ref, fl=FL_GAINS)),
+        "fdc": lambda: (pf, FDCController(pf, FDCParams())),
+    }
+    out: dict = {"n": n, "seed": seed, "half_widths": list(BASIN_SCALE), "share": {},
+                 "survived": {}}
+    for name, mk in makers.items():
+        ok = []
+        for d in dS:
+            S = gait.S + d
+            pp, ctrl = mk()
+            X0 = vlo_to_state(S, pp)
+            if X0[1] - pp.r_h * math.sin(X0[2]) >= pp.L0:  # stance leg longer than L0: no VLO
+                ok.append(False)
+                continue
+            res = run(pp, ctrl, X0, t_end=30.0, stop="vlo", n_stop=20, record=False)
+            ok.append(res.reason == "stop")
+        out["survived"][name] = ok
+        out["share"][name] = float(np.mean(ok))
+    out["perturbations"] = dS.tolist()
+    return out
+
+
+# ----------------------------------------------------------------------------------------------
+# figures
+
+
+def _phase(ax_y, ax_p, res: SimResult, marks: Sequence[float], title: str) -> None:
+    t, X = res.t, res.X
+    edges = [-np.inf, *marks, np.inf]
+    colors = ["tab:blue", "tab:green", "tab:red", "tab:purple"]
+    for i in range(len(edges) - 1):
+        sel = (t >= edges[i]) & (t <= edges[i + 1])
+        lab = "before" if i == 0 else f"after t={marks[i - 1]:g} s"
+        ax_y.plot(X[sel, 1], X[sel, 4], lw=0.8, color=colors[i % 4], label=lab)
+        ax_p.plot(np.degrees(X[sel, 2]), np.degrees(X[sel, 5]), lw=0.8, color=colors[i % 4])
+    ax_y.set(xlabel="y [m]", ylabel="ydot [m/s]", title=f"{title}: CoM height")
+    ax_p.set(xlabel="phi [deg]", ylabel="phidot [deg/s]", title=f"{title}: trunk pitch")
+    if res.fell:
+        ax_y.plot(*res.X_end[[1, 4]], "kx", ms=8)
+        ax_y.annotate(f"fall ({res.reason}) t={res.t_end:.2f} s", res.X_end[[1, 4]], fontsize=7)
+    ax_y.legend(fontsize=7)
+
+
+def make_figures(out_dir: Path, gait: PeriodicGait, gait_out: dict, scan: dict, push: dict,
+                 push_res: dict[str, SimResult], fdc_res: dict[str, SimResult], basin: dict) -> list[str]:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    files = []
+
+    def save(fig, name: str) -> None:  # noqa: ANN001
+        fig.tight_layout()
+        fig.savefig(out_dir / name, dpi=110)
+        plt.close(fig)
+        files.append(str(out_dir / name))
+
+    # eigenvalues
+    fig, ax = plt.subplots(figsize=(4.5, 4.5))
+    th = np.linspace(0, 2 * np.pi, 400)
+    ax.plot(np.cos(th), np.sin(th), "k-", lw=0.6)
+    lam = np.array(gait_out["eigenvalues"])
+    tl = np.array(THESIS_EIGENVALUES)
+    ax.plot(tl[:, 0], tl[:, 1], "o", mfc="none", ms=10, label="thesis")
+    ax.plot(lam[:, 0], lam[:, 1], "x", ms=8, label=f"this model (k={gait.params.k / 1e3:g} kN/m)")
+    ax.set(aspect="equal", xlabel="Re", ylabel="Im", title="Return-map eigenvalues at VLO")
+    ax.legend(fontsize=8)
+    save(fig, "eigenvalues.png")
+
+    # periodic gait
+    p = gait.params
+    res = simulate(p, VPPController(p, gait.vpp), vlo_to_state(gait.S, p), [(0, 0.0, 0.0)],
+                   t_end=5.0, stop="vlo", rtol=1e-10, atol=1e-12, max_step=0.002)
+    fig, axs = plt.subplots(3, 1, figsize=(6, 6), sharex=True)
+    axs[0].plot(res.t, res.X[:, 1])
+    axs[0].set(ylabel="y [m]", title="Periodic VPP gait, one step VLO -> VLO")
+    axs[1].plot(res.t, np.degrees(res.X[:, 2]))
+    axs[1].set(ylabel="phi [deg]")
+    ctrl = VPPController(p, gait.vpp)
+    fy = np.zeros((res.t.size, 2))
+    for n, (X, sg) in enumerate(zip(res.X, res.seg, strict=True)):
+        st = res.stance_sets[sg]
+        geoms = [leg_geometry(X, xf, yf, p.r_h) for _, xf, yf in st]
+        for (leg, _, _), g, (f_s, tau) in zip(st, geoms, ctrl.leg_forces(X, geoms), strict=True):
+            fy[n, leg] = f_s * g[2] - tau / g[0] * g[1]
+    axs[2].plot(res.t, fy[:, 0], label="leg 0")
+    axs[2].plot(res.t, fy[:, 1], label="leg 1")
+    axs[2].plot(res.t, fy.sum(1), "k--", lw=0.8, label="sum")
+    axs[2].set(ylabel="vertical GRF [N]", xlabel="t [s]")
+    axs[2].legend(fontsize=7)
+    save(fig, "periodic_gait.png")
+
+    # stability scan
+    grid = np.array(scan["max_nontrivial_abs_eig"], float)
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ks, vs = np.array(scan["k"]) / 1e3, np.array(scan["vlo_speed"])
+    im = ax.pcolormesh(vs, ks, np.minimum(grid, 1.5), shading="nearest", cmap="coolwarm",
+                       vmin=0.5, vmax=1.5)
+    stable = grid < 1
+    for i in range(len(ks)):
+        for j in range(len(vs)):
+            if stable[i, j]:
+                ax.plot(vs[j], ks[i], "k.", ms=4)
+    ax.plot(V_NOMINAL, p.k / 1e3, "k*", ms=12, label="chosen gait")
+    fig.colorbar(im, ax=ax, label="max non-trivial |lambda| (clipped 1.5)")
+    ax.set(xlabel="VLO speed [m/s]", ylabel="k [kN/m]",
+           title="VPP gait stability (dots: stable; blank: no gait)")
+    ax.legend(fontsize=8)
+    save(fig, "stability_scan.png")
+
+    # pushes: phase portraits
+    fig, axs = plt.subplots(2, 2, figsize=(9, 7))
+    marks = [ps.t0 for ps in VPP_PUSHES]
+    _phase(axs[0, 0], axs[0, 1], push_res["vpp"], marks, "VPP")
+    _phase(axs[1, 0], axs[1, 1], push_res["combined"], marks, "combined")
+    save(fig, "push_phase_portraits.png")
+
+    # VLO error per stride
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    for name, res in push_res.items():
+        e = vlo_errors(res, gait.S)
+        if e:
+            ax.semilogy([x[0] for x in e], [max(x[1], 1e-9) for x in e], ".-", ms=3, lw=0.8,
+                        label=f"{name}{' (fell)' if res.fell else ''}")
+    for m in marks:
+        ax.axvline(m, color="k", ls="--", lw=0.6)
+    ax.set(xlabel="t [s]", ylabel="max |S - S*| at VLO", title="VLO error per stride")
+    ax.legend(fontsize=7)
+    save(fig, "push_vlo_error.png")
+
+    # FL output errors and stiffness of the combined run
+    res = push_res["combined"]
+    ref: GaitReference = push["_ref"]
+    comb = CombinedController(gait, push["_K"], ref, fl=FL_GAINS)
+    vl = list(res.vlo)
+    h1, h2, kk = np.full(res.t.size, np.nan), np.full(res.t.size, np.nan), np.full((res.t.size, 2), np.nan)
+    for n, (tt, X, sg) in enumerate(zip(res.t, res.X, res.seg, strict=True)):
+        while vl and vl[0].t <= tt:
+            comb.on_vlo(vl.pop(0).X)
+        st = res.stance_sets[sg]
+        s = X[0] - comb.x_ref
+        h1[n] = X[1] - ref.y(s)[0]
+        if len(st) == 2:
+            h2[n] = X[3] - ref.xd(s)[0]
+        geoms = [leg_geometry(X, xf, yf, p.r_h) for _, xf, yf in st]
+        for (leg, _, _), kv in zip(st, comb.stiffness(X, geoms), strict=True):
+            kk[n, leg] = kv
+    fig, axs = plt.subplots(3, 1, figsize=(7, 6), sharex=True)
+    axs[0].plot(res.t, h1 * 100, lw=0.7)
+    axs[0].set(ylabel="h1 = y - ybar [cm]", title="Combined controller under the pushes")
+    axs[1].plot(res.t, h2, lw=0.7)
+    axs[1].set(ylabel="h2 = xdot - xdotbar [m/s] (DS)")
+    axs[2].plot(res.t, kk[:, 0] / 1e3, lw=0.7, label="leg 0")
+    axs[2].plot(res.t, kk[:, 1] / 1e3, lw=0.7, label="leg 1")
+    axs[2].set(ylabel="k_i [kN/m]", xlabel="t [s]")
+    axs[2].legend(fontsize=7)
+    for a in axs:
+        for m in marks:
+            a.axvline(m, color="k", ls="--", lw=0.6)
+    save(fig, "combined_errors.png")
+
+    # FDC phase portraits
+    fig, axs = plt.subplots(2, 2, figsize=(9, 7))
+    _phase(axs[0, 0], axs[0, 1], fdc_res["push"], [ps.t0 for ps in FDC_PUSHES], "FDC push")
+    rough = fdc_res["rough"]
+    x_end = 12.0
+    t_off = float(rough.t[np.argmax(rough.X[:, 0] >= x_end)]) if rough.X[-1, 0] >= x_end else 20.0
+    _phase(axs[1, 0], axs[1, 1], rough, [t_off], "FDC rough 2 cm")
+    save(fig, "fdc_phase_portraits.png")
+
+    # basin
+    fig, ax = plt.subplots(figsize=(5, 3.5))
+    names = list(basin["share"])
+    ax.bar(names, [100 * basin["share"][k] for k in names], color=["tab:gray", "tab:blue", "tab:green"])
+    ax.set(ylabel="% of perturbed VLO states walking 20 steps",
+           title=f"Basin sample (n={basin['n']}, seed {basin['seed']})", ylim=(0, 100))
+    save(fig, "basin.png")
+    return files
+
+
+# ----------------------------------------------------------------------------------------------
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+    ap.add_argument("--out", type=Path, default=Path("docs/figures/template"),
+                    help="figure directory (default docs/figures/template)")
+    ap.add_argument("--quick", action="store_true", help="reduced scans and samples (tests)")
+    ap.add_argument("--basin-n", type=int, default=None, help="basin sample size (default 60, quick 6)")
+    args = ap.parse_args(argv)
+    n_basin = args.basin_n if args.basin_n is not None else (6 if args.quick else 60)
+    if n_basin < 1:
+        raise ValueError(f"--basin-n must be >= 1, got {n_basin}")
+
+    t_start = time.perf_counter()
+    params = BTSLIPParams(k=K_NOMINAL)
+    vpp = VPPParams()
+    gait, gait_out = gait_section(params, vpp)
+    if args.quick:
+        ks, vs = [17000.0, 18000.0], [1.16, 1.20]
+    else:
+        ks = [14000.0, 15000.0, 16000.0, 17000.0, 18000.0, 19000.0, 20000.0, 21000.0]
+        vs = [1.10, 1.12, 1.14, 1.16, 1.18, 1.20, 1.22, 1.24, 1.26]
+    scan = stability_scan(ks, vs, vpp)
+    push, push_res = push_section(gait, args.quick)
+    fdc, fdc_res = fdc_section(gait, args.quick)
+    basin = basin_section(gait, push["_K"], push["_ref"], n_basin)
+    figures = make_figures(args.out, gait, gait_out, scan, push, push_res, fdc_res, basin)
+
+    result = {
+        **{k: v for k, v in gait_out.items()},
+        "stability_scan": scan,
+        "dlqr": {k: push[k] for k in ("K", "spectral_radius_open", "spectral_radius_closed",
+                                       "dlqr_weights", "fl_gains")},
+        "push": {"runs": push["runs"], "push_phase_sweep": push["push_phase_sweep"]},
+        "vpp_push_survived": push["runs"]["vpp"]["survived"],
+        "combined_push_survived": push["runs"]["combined"]["survived"],
+        "fdc": fdc,
+        "fdc_push_survived": fdc["runs"]["push"]["survived"],
+        "fdc_rough_survived": fdc["runs"]["rough"]["survived"],
+        "basin": {k: basin[k] for k in ("n", "seed", "half_widths", "share")},
+        "figures": figures,
+        "quick": args.quick,
+        "runtime_s": time.perf_counter() - t_start,
+    }
+    if args.json:
+        json.dump(result, sys.stdout, indent=1, default=float)
+        print()
+    else:
+        print_table(result)
+    return 0
+
+
+def print_table(r: dict) -> None:
+    fp = r["fixed_point"]
+    print("BTSLIP template analysis (thesis chapter 2)")
+    print(f"  k = {r['k'] / 1e3:g} kN/m, alpha0 = {r['alpha0_deg']} deg, r_VPP = {r['r_vpp']} m, "
+          f"gamma = {r['gamma']}")
+    print(f"  fixed point at VLO: y = {fp['y']:.5f} m, phi = {math.degrees(fp['phi']):.3f} deg, "
+          f"xdot = {fp['xdot']:.4f} m/s, ydot = {fp['ydot']:.1e}, phidot = {fp['phidot']:.4f} rad/s")
+    print(f"  |P(S*) - S*| = {r['fixed_point_residual']:.2e}; step {r['step_time']:.4f} s "
+          f"(double support {r['double_support_time']:.4f} s), step length {r['step_length']:.4f} m, "
+          f"mean speed {r['mean_speed']:.4f} m/s")
+    print("  eigenvalues (this model | nearest thesis value):")
+    thesis = [complex(*z) for z in r["thesis_eigenvalues"]]
+    for re, im in r["eigenvalues"]:
+        tz = min(thesis, key=lambda z: abs(z - complex(re, im)))
+        print(f"    {re:+.4f} {im:+.4f}i  |z|={math.hypot(re, im):.4f}   |   "
+              f"{tz.real:+.4f} {tz.imag:+.4f}i  |z|={abs(tz):.4f}")
+    print(f"  trivial eigenvalue: |lambda - 1| = {r['trivial_eigenvalue_minus_1']:.1e}")
+    sc = r["stability_scan"]
+    grid = np.array(sc["max_nontrivial_abs_eig"], float)
+    print("  stability scan, max non-trivial |lambda| (rows k kN/m, columns VLO speed m/s):")
+    print("    k \\ v " + " ".join(f"{v:6.3f}" for v in sc["vlo_speed"]))
+    for k, row in zip(sc["k"], grid, strict=True):
+        print(f"    {k / 1e3:6.1f} " + " ".join("   -  " if np.isnan(x) else f"{x:6.3f}" for x in row))
+    d = r["dlqr"]
+    print(f"  DLQR: spectral radius J_S {d['spectral_radius_open']:.4f} -> "
+          f"J_S - J_delta K {d['spectral_radius_closed']:.4f}")
+    print("  push (-100, 300) N, 0.2 s at t = 5 s and 10 s, 20 s run:")
+    for name, run_ in r["push"]["runs"].items():
+        errs = " ".join(
+            f"t0={pp['t0']:g}: max {pp['max_vlo_error']:.3f} last {pp['last_stride_error']:.3f}"
+            if pp["max_vlo_error"] is not None else f"t0={pp['t0']:g}: -"
+            for pp in run_["after_push"]
+        )
+        print(f"    {name:10s} survived={run_['survived']!s:5s} end {run_['t_end']:5.2f} s "
+              f"({run_['reason']}); VLO error in 5 s after push: {errs}")
+    for name, sw in r["push"]["push_phase_sweep"].items():
+        print(f"    push-phase sweep {name}: {sum(sw['survived'])}/{len(sw['survived'])} "
+              f"offsets survived ({', '.join(f'{o:.2f}' for o in sw['offsets_s'])} s)")
+    f = r["fdc"]
+    print(f"  FDC + VBLA (k = {f['k'] / 1e3:g} kN/m, c = {f['params']['c']}, d = {f['params']['d']}, "
+          f"mu = {f['params']['mu_vbla']}):")
+    for name, run_ in f["runs"].items():
+        print(f"    {name:6s} survived={run_['survived']!s:5s} end {run_['t_end']:5.2f} s "
+              f"pitch [{run_['pitch_range_deg'][0]:.2f}, {run_['pitch_range_deg'][1]:.2f}] deg, "
+              f"y [{run_['y_range'][0]:.3f}, {run_['y_range'][1]:.3f}] m")
+    rs, ps = f["rough_seed_sweep"], f["push_phase_sweep"]
+    print(f"    rough seeds {sum(rs['survived'])}/{len(rs['survived'])}, "
+          f"push-phase offsets {sum(ps['survived'])}/{len(ps['survived'])} survived")
+    b = r["basin"]
+    print(f"  basin (n = {b['n']}, box half-widths {b['half_widths']}): " + ", ".join(
+        f"{k} {100 * v:.0f} %" for k, v in b["share"].items()))
+    print(f"  flags: vpp_push_survived={r['vpp_push_survived']}, "
+          f"combined_push_survived={r['combined_push_survived']}, "
+          f"fdc_push_survived={r['fdc_push_survived']}, fdc_rough_survived={r['fdc_rough_survived']}")
+    print(f"  figures: {len(r['figures'])} PNG in {Path(r['figures'][0]).parent}")
+    print(f"  runtime {r['runtime_s']:.1f} s")
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
