@@ -1,0 +1,327 @@
+"""The controller benchmark: robots x terrains x pushes x policies, every cell through the one
+evaluation loop (:mod:`bipedenv.evaluation`).
+
+Terrains: flat; the thesis sine patch; seeded random rough ground of amplitude 2, 4, 6, 8 cm;
+steps of 2, 4, 6 cm; slopes of +-5 degrees. Pushes: none, or one horizontal backward push on the
+trunk of a given impulse (N s) over 0.2 s. Each cell plays the same episode seeds (the env
+draws a random terrain from the reset seed), so a cell's result depends on the cell alone:
+serial, worker processes and a Ray cluster give identical results.
+
+:func:`write_outputs` writes ``results.csv``, ``results.json``, ``results.md`` and heat maps of
+the success rate over terrain level x push impulse into an output folder.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import multiprocessing
+from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import bipedenv
+from bipedenv.evaluation import REFERENCE, evaluate, policy_env_kwargs, summarize
+from bipedenv.models import ROBOTS
+from bipedenv.terrain import thesis_terrain
+
+__all__ = [
+    "FAMILIES",
+    "Cell",
+    "full_grid",
+    "quick_grid",
+    "run_cell",
+    "run_cells",
+    "write_outputs",
+]
+
+FAMILIES: tuple[str, ...] = ("flat", "thesis", "rough", "steps", "slope")
+ROUGH_CM: tuple[float, ...] = (2.0, 4.0, 6.0, 8.0)
+STEPS_CM: tuple[float, ...] = (2.0, 4.0, 6.0)
+SLOPES_DEG: tuple[float, ...] = (-5.0, 5.0)
+# Backward trunk impulses (N s): 10 N s is ~0.2 m/s of the 7-link's 45 kg; the reference
+# survives 20 N s on flat ground and fails beyond 30 N s.
+PUSHES_NS: tuple[float, ...] = (0.0, 10.0, 20.0, 30.0, 40.0)
+PUSH_DURATION = 0.2  # s
+PUSH_TIME = 3.0  # s: on the feature (the terrains start at x = 1.5 m, ~0.8 m/s walking)
+SEEDS = 10
+MAX_STEPS = 1000  # 10 s at 100 Hz
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One benchmark cell. ``level``: the terrain's size in its own unit (cm of amplitude or
+    step height, degrees of slope, 0 for flat); ``push``: impulse in N s."""
+
+    robot: str
+    family: str
+    level: float
+    push: float
+    policy: str
+    seeds: tuple[int, ...]
+    max_episode_steps: int = MAX_STEPS
+    push_time: float = PUSH_TIME
+
+    def terrain(self) -> tuple[str, dict[str, Any]]:
+        """The env's ``terrain`` and ``terrain_kwargs``."""
+        if self.family == "flat":
+            return "flat", {}
+        if self.family == "thesis":
+            return "thesis", {"amplitude": thesis_terrain(self.robot).amplitude}
+        if self.family == "rough":
+            return "rough", {"amplitude": self.level / 100.0}
+        if self.family == "steps":
+            return "steps", {"height": self.level / 100.0}
+        if self.family == "slope":
+            return "slope", {"degrees": self.level}
+        raise ValueError(f"unknown terrain family {self.family!r}; valid choices: {FAMILIES}")
+
+    def env_kwargs(self) -> dict[str, Any]:
+        terrain, terrain_kwargs = self.terrain()
+        kwargs: dict[str, Any] = {"robot": self.robot, "terrain": terrain,
+                                  "terrain_kwargs": terrain_kwargs}
+        if self.push > 0:
+            force = (-self.push / PUSH_DURATION, 0.0)
+            kwargs["pushes"] = [{"time": self.push_time, "force": force,
+                                 "duration": PUSH_DURATION}]
+        if self.policy == REFERENCE:
+            # zero residual: the reference at every physics step, exactly
+            kwargs["action_mode"] = "residual"
+        return kwargs
+
+    def key(self) -> dict[str, Any]:
+        return {"robot": self.robot, "terrain": self.family, "level": self.level,
+                "push": self.push, "policy": self.policy}
+
+
+def _check(name: str, values: Iterable[str], valid: Sequence[str]) -> list[str]:
+    out = list(values)
+    for v in out:
+        if v not in valid:
+            raise ValueError(f"unknown {name} {v!r}; valid choices: {list(valid)}")
+    return out
+
+
+def _levels(family: str, robot: str) -> tuple[float, ...]:
+    return {
+        "flat": (0.0,),
+        "thesis": (100.0 * thesis_terrain(robot).amplitude,),
+        "rough": ROUGH_CM,
+        "steps": STEPS_CM,
+        "slope": SLOPES_DEG,
+    }[family]
+
+
+def _policy_robot(policy: str) -> str | None:
+    """The robot a trained model drives (None: any, the reference)."""
+    env_id, kwargs = policy_env_kwargs(policy)
+    if env_id is None and not kwargs:
+        return None
+    preset = bipedenv.ENV_IDS.get(env_id or "", {})
+    return str(kwargs.get("robot", preset.get("robot", "seven_link")))
+
+
+def full_grid(robots: Sequence[str] = ROBOTS, families: Sequence[str] = FAMILIES,
+              pushes: Sequence[float] = PUSHES_NS, policies: Sequence[str] = (REFERENCE,),
+              seeds: int = SEEDS, max_episode_steps: int = MAX_STEPS,
+              push_time: float = PUSH_TIME) -> list[Cell]:
+    """Every robot x terrain level x push x policy; a trained model only on its own robot."""
+    robots = _check("robot", robots, ROBOTS)
+    families = _check("terrain family", families, FAMILIES)
+    if seeds < 1 or max_episode_steps < 1:
+        raise ValueError("seeds and max_episode_steps must be >= 1")
+    if any(p < 0 for p in pushes):
+        raise ValueError(f"push impulses must be >= 0, got {list(pushes)}")
+    owners = {p: _policy_robot(p) for p in policies}
+    cells = []
+    for robot in robots:
+        for family in families:
+            for level in _levels(family, robot):
+                for push in pushes:
+                    for policy in policies:
+                        if owners[policy] not in (None, robot):
+                            continue
+                        cells.append(Cell(robot, family, level, float(push), policy,
+                                          tuple(range(seeds)), max_episode_steps, push_time))
+    return cells
+
+
+def quick_grid(policies: Sequence[str] = (REFERENCE,)) -> list[Cell]:
+    """A few seconds' smoke grid: the 7-link, flat and 4 cm rough, no push and 20 N s."""
+    cells = []
+    for family, level in (("flat", 0.0), ("rough", 4.0)):
+        for push in (0.0, 20.0):
+            for policy in policies:
+                if _policy_robot(policy) in (None, "seven_link"):
+                    cells.append(Cell("seven_link", family, level, push, policy, (0, 1),
+                                      max_episode_steps=300, push_time=1.5))
+    return cells
+
+
+def run_cell(cell: Cell) -> dict[str, Any]:
+    """Evaluate one cell: its key, the summary and the per-episode metrics."""
+    kwargs = cell.env_kwargs()
+    env_id = "BTSLIPWalker-v0"
+    if cell.policy != REFERENCE:
+        trained_id, trained = policy_env_kwargs(cell.policy)
+        env_id = trained_id or env_id
+        kwargs = {**trained, **kwargs}
+    results = evaluate(cell.policy, env_id=env_id, seeds=cell.seeds, env_kwargs=kwargs,
+                       max_episode_steps=cell.max_episode_steps)
+    return {**cell.key(), "seeds": list(cell.seeds), **summarize(results).as_dict(),
+            "episodes_detail": [r.as_dict() for r in results]}
+
+
+def _ray_map(cells: Sequence[Cell], address: str,
+             advance: Callable[[], None]) -> list[dict[str, Any]]:
+    try:
+        import ray
+    except ImportError as err:
+        raise ValueError("--ray-address needs ray: pip install 'bipedenv[cluster]'") from err
+    if not ray.is_initialized():
+        ray.init(address=address, log_to_driver=False)
+    remote = ray.remote(num_cpus=1)(run_cell)
+    refs = [remote.remote(c) for c in cells]
+    index = {ref: i for i, ref in enumerate(refs)}
+    out: list[dict[str, Any] | None] = [None] * len(cells)
+    pending = list(refs)
+    while pending:
+        done, pending = ray.wait(pending, num_returns=1)
+        for ref in done:
+            out[index[ref]] = ray.get(ref)
+            advance()
+    return [r for r in out if r is not None]
+
+
+def run_cells(cells: Sequence[Cell], workers: int = 1, ray_address: str | None = None,
+              progress: bool = True) -> list[dict[str, Any]]:
+    """Run the cells in order of the list: serially (``workers=1``), in ``workers`` local
+    processes, or as Ray tasks on the cluster at ``ray_address`` (an already initialised Ray
+    is used as it is)."""
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers!r}")
+    from tqdm import tqdm
+
+    bar = tqdm(total=len(cells), desc="bench cells", unit="cell", disable=not progress)
+    try:
+        if ray_address is not None:
+            return _ray_map(cells, ray_address, lambda: bar.update(1))
+        if workers == 1:
+            results = []
+            for cell in cells:
+                results.append(run_cell(cell))
+                bar.update(1)
+            return results
+        # spawn: workers start clean (no forked MuJoCo/torch state), as on macOS and Windows
+        context = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+            futures = [pool.submit(run_cell, c) for c in cells]
+            results = []
+            for future in futures:
+                results.append(future.result())
+                bar.update(1)
+            return results
+    finally:
+        bar.close()
+
+
+_COLUMNS = ("robot", "terrain", "level", "push", "policy", "episodes", "success_rate",
+            "distance_mean", "distance_std", "speed_mean", "cost_of_transport_mean",
+            "return_mean", "falls")
+_UNITS = {"flat": "", "thesis": "cm", "rough": "cm", "steps": "cm", "slope": "deg"}
+
+
+def _fmt(value: Any, digits: int = 2) -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, float):
+        return f"{value:.{digits}f}"
+    return str(value)
+
+
+def markdown_table(results: Sequence[dict[str, Any]]) -> str:
+    """One row per cell: success, distance, speed, cost of transport, falls by cause."""
+    lines = [
+        "| robot | terrain | push (N s) | policy | success | distance (m) | speed (m/s) "
+        "| CoT | falls |",
+        "|---|---|---:|---|---:|---:|---:|---:|---|",
+    ]
+    for r in results:
+        unit = _UNITS[r["terrain"]]
+        terrain = r["terrain"] if not unit else f"{r['terrain']} {r['level']:g} {unit}"
+        falls = ", ".join(f"{k} {v}" for k, v in r["falls"].items()) or "-"
+        policy = r["policy"] if r["policy"] == REFERENCE else Path(r["policy"]).parent.name
+        lines.append(
+            f"| {r['robot']} | {terrain} | {r['push']:g} | {policy} "
+            f"| {r['success_rate']:.0%} | {r['distance_mean']:.2f} ± {r['distance_std']:.2f} "
+            f"| {r['speed_mean']:.2f} | {_fmt(r['cost_of_transport_mean'])} | {falls} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def _heatmaps(results: Sequence[dict[str, Any]], out: Path) -> list[Path]:
+    """Success over terrain level x push, per robot, policy and terrain family that has levels
+    (rough, steps); flat ground is level 0 of each."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    paths = []
+    groups = {(r["robot"], r["policy"]) for r in results}
+    for robot, policy in sorted(groups):
+        mine = [r for r in results if r["robot"] == robot and r["policy"] == policy]
+        for family in ("rough", "steps"):
+            rows = [r for r in mine if r["terrain"] in ("flat", family)]
+            if not any(r["terrain"] == family for r in rows):
+                continue
+            levels = sorted({r["level"] if r["terrain"] == family else 0.0 for r in rows})
+            pushes = sorted({r["push"] for r in rows})
+            grid = np.full((len(levels), len(pushes)), np.nan)
+            for r in rows:
+                level = r["level"] if r["terrain"] == family else 0.0
+                grid[levels.index(level), pushes.index(r["push"])] = r["success_rate"]
+            fig, ax = plt.subplots(figsize=(1.2 * len(pushes) + 2, 0.8 * len(levels) + 1.5))
+            image = ax.imshow(grid, origin="lower", vmin=0, vmax=1, cmap="RdYlGn",
+                              aspect="auto")
+            for (i, j), v in np.ndenumerate(grid):
+                if np.isfinite(v):
+                    ax.text(j, i, f"{v:.0%}", ha="center", va="center", fontsize=9)
+            ax.set_xticks(range(len(pushes)), [f"{p:g}" for p in pushes])
+            ax.set_yticks(range(len(levels)), [f"{v:g}" for v in levels])
+            ax.set_xlabel("backward push impulse (N s)")
+            ax.set_ylabel(f"{family} {'amplitude' if family == 'rough' else 'height'} (cm)")
+            name = policy if policy == REFERENCE else Path(policy).parent.name
+            ax.set_title(f"success: {robot}, {name}")
+            fig.colorbar(image, ax=ax, label="success rate")
+            fig.tight_layout()
+            path = out / f"heatmap_{robot}_{name}_{family}.png"
+            fig.savefig(path, dpi=110)
+            plt.close(fig)
+            paths.append(path)
+    return paths
+
+
+def write_outputs(results: Sequence[dict[str, Any]], out: str | Path) -> list[Path]:
+    """``results.csv`` (one row per cell), ``results.json`` (with every episode),
+    ``results.md`` and the heat maps; returns the paths written."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    csv_path = out / "results.csv"
+    with csv_path.open("w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(_COLUMNS)
+        for r in results:
+            writer.writerow([json.dumps(r[c]) if c == "falls" else r[c] for c in _COLUMNS])
+    json_path = out / "results.json"
+    json_path.write_text(json.dumps(list(results), indent=1))
+    md_path = out / "results.md"
+    md_path.write_text(markdown_table(results))
+    return [csv_path, json_path, md_path, *_heatmaps(results, out)]
+
+
+def cells_as_dicts(cells: Sequence[Cell]) -> list[dict[str, Any]]:
+    return [asdict(c) for c in cells]
