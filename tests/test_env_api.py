@@ -187,8 +187,13 @@ def test_zero_noise_standing_start_is_the_model_pose() -> None:
     base = env.unwrapped
     assert np.array_equal(base.data.qpos, base.init_qpos)
     assert np.array_equal(base.data.qvel, base.init_qvel)
-    env.reset(seed=1)
+    obs, _ = env.reset(seed=1)
     assert np.array_equal(base.data.qpos, base.init_qpos)
+    # Straight legs, feet on flat ground: the hip stands a leg length (+ foot radius) high.
+    named = dict(zip(base.observation_names, obs.tolist(), strict=True))
+    assert named["trunk_height"] == pytest.approx(0.39, abs=1e-6)
+    assert named["left_phase_stance"] + named["right_phase_stance"] == 1.0
+    assert np.array_equal(base.physics.hip_position(), [0.0, 0.39])
     env.close()
 
 

@@ -365,6 +365,7 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         if not residual:
             offset = offset + self._ctrl_center
         cost = 0.0
+        t0 = float(data.time)
         for _ in range(self.frame_skip):
             self._apply_pushes()
             mujoco.mj_step1(model, data)
@@ -375,7 +376,8 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
             mujoco.mj_step2(model, data)
             self._reference_ctrl = ref
             cost += float(np.sum(np.square((ctrl - self._ctrl_center) / self._ctrl_scale)))
-        unstable = self._warning_count() > self._warnings0 or not (
+        # MuJoCo's auto-reset on a blow-up also rewinds the clock.
+        unstable = self._warning_count() > self._warnings0 or data.time < t0 or not (
             np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel))
         )
         return cost / (self.frame_skip * model.nu), bool(unstable)
