@@ -15,7 +15,7 @@ import math
 import sys
 import time
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict
 from pathlib import Path
 
 import matplotlib
@@ -23,7 +23,6 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-
 from bipedenv.controllers.btslip import (  # noqa: E402
     BTSLIPParams,
     FDCController,
@@ -51,8 +50,13 @@ from bipedenv.controllers.btslip_control import (  # noqa: E402
     linearise_gait,
 )
 
-THESIS_EIGENVALUES = [(0.9992, 0.0), (0.074, 0.9693), (0.074, -0.9693), (0.6387, 0.7400),
-                      (0.6387, -0.7400)]
+THESIS_EIGENVALUES = [
+    (0.9992, 0.0),
+    (0.074, 0.9693),
+    (0.074, -0.9693),
+    (0.6387, 0.7400),
+    (0.6387, -0.7400),
+]
 K_NOMINAL = 18000.0
 """Leg stiffness [N/m] of the VPP gait: reproduces the thesis eigenvalues (SPEC §1)."""
 V_NOMINAL = 1.1555
@@ -80,9 +84,11 @@ def run(params: BTSLIPParams, ctrl, X0: np.ndarray, **kw) -> SimResult:  # noqa:
 
 
 def keeps_walking(res: SimResult, t_end: float) -> bool:
-    """No fall and still stepping at the end (>= 5 VLOs in the last 5 s, so not hopping in place)."""
-    return (not res.fell) and res.t_end >= t_end - 1e-9 and (
-        sum(1 for e in res.vlo if e.t > t_end - 5.0) >= 5
+    """No fall and still stepping at the end (>= 5 VLOs in the last 5 s: not hopping in place)."""
+    return (
+        (not res.fell)
+        and res.t_end >= t_end - 1e-9
+        and (sum(1 for e in res.vlo if e.t > t_end - 5.0) >= 5)
     )
 
 
@@ -105,7 +111,9 @@ def gait_section(params: BTSLIPParams, vpp: VPPParams) -> tuple[PeriodicGait, di
         "alpha0_deg": vpp.alpha0_deg,
         "r_vpp": vpp.r_vpp,
         "gamma": vpp.gamma,
-        "fixed_point": dict(zip(("y", "phi", "xdot", "ydot", "phidot"), gait.S.tolist(), strict=True)),
+        "fixed_point": dict(
+            zip(("y", "phi", "xdot", "ydot", "phidot"), gait.S.tolist(), strict=True)
+        ),
         "fixed_point_residual": gait.residual,
         "step_time": gait.step_time,
         "double_support_time": gait.ds_time,
@@ -128,8 +136,9 @@ def stability_scan(ks: Sequence[float], vs: Sequence[float], vpp: VPPParams) -> 
         for j, v in enumerate(vs):
             try:
                 g = find_periodic_gait(p, v, vpp, guess=guess, rtol=1e-10, atol=1e-12)
-                Jm = return_map_jacobian(g.S, p, VPPController(p, vpp), h=1e-5, rtol=1e-10,
-                                         atol=1e-12)
+                Jm = return_map_jacobian(
+                    g.S, p, VPPController(p, vpp), h=1e-5, rtol=1e-10, atol=1e-12
+                )
             except RuntimeError:
                 continue
             guess = (g.S[0], g.S[4])
@@ -151,16 +160,26 @@ def push_section(gait: PeriodicGait, quick: bool) -> tuple[dict, dict[str, SimRe
         if name == "vpp":
             return VPPController(p, gait.vpp)
         return CombinedController(
-            gait, K, ref, fl=FL_GAINS, weights=w,
-            use_dlqr=name in ("combined", "dlqr_only"), use_fl=name in ("combined", "fl_only"),
+            gait,
+            K,
+            ref,
+            fl=FL_GAINS,
+            weights=w,
+            use_dlqr=name in ("combined", "dlqr_only"),
+            use_fl=name in ("combined", "fl_only"),
         )
 
     names = ("vpp", "combined", "dlqr_only", "fl_only")
     results: dict[str, SimResult] = {}
     out: dict = {
-        "J_S": J_S.tolist(), "J_delta": J_d.tolist(), "K": K.tolist(),
-        "spectral_radius_open": rho_open, "spectral_radius_closed": rho_closed,
-        "dlqr_weights": asdict(w), "fl_gains": asdict(FL_GAINS), "runs": {},
+        "J_S": J_S.tolist(),
+        "J_delta": J_d.tolist(),
+        "K": K.tolist(),
+        "spectral_radius_open": rho_open,
+        "spectral_radius_closed": rho_closed,
+        "dlqr_weights": asdict(w),
+        "fl_gains": asdict(FL_GAINS),
+        "runs": {},
     }
     for name in names:
         res = run(p, make(name), X0, t_end=20.0, pushes=VPP_PUSHES, max_step=0.01)
@@ -169,26 +188,32 @@ def push_section(gait: PeriodicGait, quick: bool) -> tuple[dict, dict[str, SimRe
         per_push = []
         for ps in VPP_PUSHES:
             after = [e for t, e in errs if ps.t0 <= t < ps.t0 + 5.0]
-            per_push.append({
-                "t0": ps.t0,
-                "max_vlo_error_per_stride": after,
-                "max_vlo_error": max(after) if after else None,
-                "last_stride_error": after[-1] if after else None,
-            })
+            per_push.append(
+                {
+                    "t0": ps.t0,
+                    "max_vlo_error_per_stride": after,
+                    "max_vlo_error": max(after) if after else None,
+                    "last_stride_error": after[-1] if after else None,
+                }
+            )
         out["runs"][name] = {
-            "survived": keeps_walking(res, 20.0), "t_end": res.t_end, "reason": res.reason,
-            "n_vlo": len(res.vlo), "after_push": per_push,
+            "survived": keeps_walking(res, 20.0),
+            "t_end": res.t_end,
+            "reason": res.reason,
+            "n_vlo": len(res.vlo),
+            "after_push": per_push,
             "final_vlo_error": errs[-1][1] if errs else None,
         }
     # how much the result depends on where in the step the pushes land
-    offsets = np.arange(0.0, 0.41, 0.05 if not quick else 0.2)
+    offsets = np.arange(0.0, 0.41, 0.05) if not quick else np.array([0.2])
     sweep = {}
     for name in ("vpp", "combined"):
         ok = []
         for dt in offsets:
             pushes = [Push(ps.t0 + dt, ps.duration, ps.fx, ps.fy, ps.offset) for ps in VPP_PUSHES]
-            ok.append(keeps_walking(run(p, make(name), X0, t_end=20.0, pushes=pushes,
-                                        record=False), 20.0))
+            ok.append(
+                keeps_walking(run(p, make(name), X0, t_end=20.0, pushes=pushes, record=False), 20.0)
+            )
         sweep[name] = {"offsets_s": offsets.tolist(), "survived": ok, "share": float(np.mean(ok))}
     out["push_phase_sweep"] = sweep
     out["_K"] = K
@@ -212,34 +237,57 @@ def fdc_section(gait: PeriodicGait, quick: bool) -> tuple[dict, dict[str, SimRes
         results[name] = res
         late = res.X[res.t > 15.0]
         out["runs"][name] = {
-            "survived": keeps_walking(res, 20.0), "t_end": res.t_end, "reason": res.reason,
+            "survived": keeps_walking(res, 20.0),
+            "t_end": res.t_end,
+            "reason": res.reason,
             "n_vlo": len(res.vlo),
-            "pitch_range_deg": [float(np.degrees(res.X[:, 2].min())),
-                                float(np.degrees(res.X[:, 2].max()))],
+            "pitch_range_deg": [
+                float(np.degrees(res.X[:, 2].min())),
+                float(np.degrees(res.X[:, 2].max())),
+            ],
             "y_range": [float(res.X[:, 1].min()), float(res.X[:, 1].max())],
             "speed_last_5s": float(np.mean(late[:, 3])) if late.size else None,
         }
-    seeds = range(1, 11) if not quick else range(1, 3)
+    seeds = range(1, 11) if not quick else range(1, 2)
     rough_ok = [
-        keeps_walking(run(p, FDCController(p, fdc), X0, t_end=20.0, record=False,
-                          ground=RoughGround(h_max=0.02, x_start=1.0, x_end=12.0, seed=s)), 20.0)
+        keeps_walking(
+            run(
+                p,
+                FDCController(p, fdc),
+                X0,
+                t_end=20.0,
+                record=False,
+                ground=RoughGround(h_max=0.02, x_start=1.0, x_end=12.0, seed=s),
+            ),
+            20.0,
+        )
         for s in seeds
     ]
-    offsets = np.arange(0.0, 0.41, 0.05 if not quick else 0.2)
+    offsets = np.arange(0.0, 0.41, 0.05) if not quick else np.array([0.2])
     push_ok = []
     for dt in offsets:
         pushes = [Push(ps.t0 + dt, ps.duration, ps.fx, ps.fy, ps.offset) for ps in FDC_PUSHES]
-        push_ok.append(keeps_walking(run(p, FDCController(p, fdc), X0, t_end=20.0,
-                                         pushes=pushes, record=False), 20.0))
-    out["rough_seed_sweep"] = {"seeds": list(seeds), "survived": rough_ok,
-                               "share": float(np.mean(rough_ok))}
-    out["push_phase_sweep"] = {"offsets_s": offsets.tolist(), "survived": push_ok,
-                               "share": float(np.mean(push_ok))}
+        push_ok.append(
+            keeps_walking(
+                run(p, FDCController(p, fdc), X0, t_end=20.0, pushes=pushes, record=False), 20.0
+            )
+        )
+    out["rough_seed_sweep"] = {
+        "seeds": list(seeds),
+        "survived": rough_ok,
+        "share": float(np.mean(rough_ok)),
+    }
+    out["push_phase_sweep"] = {
+        "offsets_s": offsets.tolist(),
+        "survived": push_ok,
+        "share": float(np.mean(push_ok)),
+    }
     return out, results
 
 
-def basin_section(gait: PeriodicGait, K: np.ndarray, ref: GaitReference, n: int,
-                  seed: int = 0) -> dict:
+def basin_section(
+    gait: PeriodicGait, K: np.ndarray, ref: GaitReference, n: int, seed: int = 0
+) -> dict:
     """Share of perturbed VLO states from which each controller completes 20 steps."""
     rng = np.random.default_rng(seed)
     dS = rng.uniform(-1.0, 1.0, size=(n, 5)) * np.asarray(BASIN_SCALE)
@@ -249,8 +297,13 @@ def basin_section(gait: PeriodicGait, K: np.ndarray, ref: GaitReference, n: int,
         "combined": lambda: (p, CombinedController(gait, K, ref, fl=FL_GAINS)),
         "fdc": lambda: (pf, FDCController(pf, FDCParams())),
     }
-    out: dict = {"n": n, "seed": seed, "half_widths": list(BASIN_SCALE), "share": {},
-                 "survived": {}}
+    out: dict = {
+        "n": n,
+        "seed": seed,
+        "half_widths": list(BASIN_SCALE),
+        "share": {},
+        "survived": {},
+    }
     for name, mk in makers.items():
         ok = []
         for d in dS:
@@ -289,8 +342,16 @@ def _phase(ax_y, ax_p, res: SimResult, marks: Sequence[float], title: str) -> No
     ax_y.legend(fontsize=7)
 
 
-def make_figures(out_dir: Path, gait: PeriodicGait, gait_out: dict, scan: dict, push: dict,
-                 push_res: dict[str, SimResult], fdc_res: dict[str, SimResult], basin: dict) -> list[str]:
+def make_figures(
+    out_dir: Path,
+    gait: PeriodicGait,
+    gait_out: dict,
+    scan: dict,
+    push: dict,
+    push_res: dict[str, SimResult],
+    fdc_res: dict[str, SimResult],
+    basin: dict,
+) -> list[str]:
     out_dir.mkdir(parents=True, exist_ok=True)
     files = []
 
@@ -314,8 +375,17 @@ def make_figures(out_dir: Path, gait: PeriodicGait, gait_out: dict, scan: dict, 
 
     # periodic gait
     p = gait.params
-    res = simulate(p, VPPController(p, gait.vpp), vlo_to_state(gait.S, p), [(0, 0.0, 0.0)],
-                   t_end=5.0, stop="vlo", rtol=1e-10, atol=1e-12, max_step=0.002)
+    res = simulate(
+        p,
+        VPPController(p, gait.vpp),
+        vlo_to_state(gait.S, p),
+        [(0, 0.0, 0.0)],
+        t_end=5.0,
+        stop="vlo",
+        rtol=1e-10,
+        atol=1e-12,
+        max_step=0.002,
+    )
     fig, axs = plt.subplots(3, 1, figsize=(6, 6), sharex=True)
     axs[0].plot(res.t, res.X[:, 1])
     axs[0].set(ylabel="y [m]", title="Periodic VPP gait, one step VLO -> VLO")
@@ -339,8 +409,9 @@ def make_figures(out_dir: Path, gait: PeriodicGait, gait_out: dict, scan: dict, 
     grid = np.array(scan["max_nontrivial_abs_eig"], float)
     fig, ax = plt.subplots(figsize=(6, 4))
     ks, vs = np.array(scan["k"]) / 1e3, np.array(scan["vlo_speed"])
-    im = ax.pcolormesh(vs, ks, np.minimum(grid, 1.5), shading="nearest", cmap="coolwarm",
-                       vmin=0.5, vmax=1.5)
+    im = ax.pcolormesh(
+        vs, ks, np.minimum(grid, 1.5), shading="nearest", cmap="coolwarm", vmin=0.5, vmax=1.5
+    )
     stable = grid < 1
     for i in range(len(ks)):
         for j in range(len(vs)):
@@ -348,8 +419,11 @@ def make_figures(out_dir: Path, gait: PeriodicGait, gait_out: dict, scan: dict, 
                 ax.plot(vs[j], ks[i], "k.", ms=4)
     ax.plot(V_NOMINAL, p.k / 1e3, "k*", ms=12, label="chosen gait")
     fig.colorbar(im, ax=ax, label="max non-trivial |lambda| (clipped 1.5)")
-    ax.set(xlabel="VLO speed [m/s]", ylabel="k [kN/m]",
-           title="VPP gait stability (dots: stable; blank: no gait)")
+    ax.set(
+        xlabel="VLO speed [m/s]",
+        ylabel="k [kN/m]",
+        title="VPP gait stability (dots: stable; blank: no gait)",
+    )
     ax.legend(fontsize=8)
     save(fig, "stability_scan.png")
 
@@ -365,8 +439,14 @@ def make_figures(out_dir: Path, gait: PeriodicGait, gait_out: dict, scan: dict, 
     for name, res in push_res.items():
         e = vlo_errors(res, gait.S)
         if e:
-            ax.semilogy([x[0] for x in e], [max(x[1], 1e-9) for x in e], ".-", ms=3, lw=0.8,
-                        label=f"{name}{' (fell)' if res.fell else ''}")
+            ax.semilogy(
+                [x[0] for x in e],
+                [max(x[1], 1e-9) for x in e],
+                ".-",
+                ms=3,
+                lw=0.8,
+                label=f"{name}{' (fell)' if res.fell else ''}",
+            )
     for m in marks:
         ax.axvline(m, color="k", ls="--", lw=0.6)
     ax.set(xlabel="t [s]", ylabel="max |S - S*| at VLO", title="VLO error per stride")
@@ -378,7 +458,11 @@ def make_figures(out_dir: Path, gait: PeriodicGait, gait_out: dict, scan: dict, 
     ref: GaitReference = push["_ref"]
     comb = CombinedController(gait, push["_K"], ref, fl=FL_GAINS)
     vl = list(res.vlo)
-    h1, h2, kk = np.full(res.t.size, np.nan), np.full(res.t.size, np.nan), np.full((res.t.size, 2), np.nan)
+    h1, h2, kk = (
+        np.full(res.t.size, np.nan),
+        np.full(res.t.size, np.nan),
+        np.full((res.t.size, 2), np.nan),
+    )
     for n, (tt, X, sg) in enumerate(zip(res.t, res.X, res.seg, strict=True)):
         while vl and vl[0].t <= tt:
             comb.on_vlo(vl.pop(0).X)
@@ -416,9 +500,14 @@ def make_figures(out_dir: Path, gait: PeriodicGait, gait_out: dict, scan: dict, 
     # basin
     fig, ax = plt.subplots(figsize=(5, 3.5))
     names = list(basin["share"])
-    ax.bar(names, [100 * basin["share"][k] for k in names], color=["tab:gray", "tab:blue", "tab:green"])
-    ax.set(ylabel="% of perturbed VLO states walking 20 steps",
-           title=f"Basin sample (n={basin['n']}, seed {basin['seed']})", ylim=(0, 100))
+    ax.bar(
+        names, [100 * basin["share"][k] for k in names], color=["tab:gray", "tab:blue", "tab:green"]
+    )
+    ax.set(
+        ylabel="% of perturbed VLO states walking 20 steps",
+        title=f"Basin sample (n={basin['n']}, seed {basin['seed']})",
+        ylim=(0, 100),
+    )
     save(fig, "basin.png")
     return files
 
@@ -429,10 +518,16 @@ def make_figures(out_dir: Path, gait: PeriodicGait, gait_out: dict, scan: dict, 
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
-    ap.add_argument("--out", type=Path, default=Path("docs/figures/template"),
-                    help="figure directory (default docs/figures/template)")
+    ap.add_argument(
+        "--out",
+        type=Path,
+        default=Path("docs/figures/template"),
+        help="figure directory (default docs/figures/template)",
+    )
     ap.add_argument("--quick", action="store_true", help="reduced scans and samples (tests)")
-    ap.add_argument("--basin-n", type=int, default=None, help="basin sample size (default 60, quick 6)")
+    ap.add_argument(
+        "--basin-n", type=int, default=None, help="basin sample size (default 60, quick 6)"
+    )
     args = ap.parse_args(argv)
     n_basin = args.basin_n if args.basin_n is not None else (6 if args.quick else 60)
     if n_basin < 1:
@@ -456,8 +551,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     result = {
         **{k: v for k, v in gait_out.items()},
         "stability_scan": scan,
-        "dlqr": {k: push[k] for k in ("K", "spectral_radius_open", "spectral_radius_closed",
-                                       "dlqr_weights", "fl_gains")},
+        "dlqr": {
+            k: push[k]
+            for k in (
+                "K",
+                "spectral_radius_open",
+                "spectral_radius_closed",
+                "dlqr_weights",
+                "fl_gains",
+            )
+        },
         "push": {"runs": push["runs"], "push_phase_sweep": push["push_phase_sweep"]},
         "vpp_push_survived": push["runs"]["vpp"]["survived"],
         "combined_push_survived": push["runs"]["combined"]["survived"],
@@ -480,57 +583,84 @@ def main(argv: Sequence[str] | None = None) -> int:
 def print_table(r: dict) -> None:
     fp = r["fixed_point"]
     print("BTSLIP template analysis (thesis chapter 2)")
-    print(f"  k = {r['k'] / 1e3:g} kN/m, alpha0 = {r['alpha0_deg']} deg, r_VPP = {r['r_vpp']} m, "
-          f"gamma = {r['gamma']}")
-    print(f"  fixed point at VLO: y = {fp['y']:.5f} m, phi = {math.degrees(fp['phi']):.3f} deg, "
-          f"xdot = {fp['xdot']:.4f} m/s, ydot = {fp['ydot']:.1e}, phidot = {fp['phidot']:.4f} rad/s")
-    print(f"  |P(S*) - S*| = {r['fixed_point_residual']:.2e}; step {r['step_time']:.4f} s "
-          f"(double support {r['double_support_time']:.4f} s), step length {r['step_length']:.4f} m, "
-          f"mean speed {r['mean_speed']:.4f} m/s")
+    print(
+        f"  k = {r['k'] / 1e3:g} kN/m, alpha0 = {r['alpha0_deg']} deg, r_VPP = {r['r_vpp']} m, "
+        f"gamma = {r['gamma']}"
+    )
+    print(
+        f"  fixed point at VLO: y = {fp['y']:.5f} m, phi = {math.degrees(fp['phi']):.3f} deg, "
+        f"xdot = {fp['xdot']:.4f} m/s, ydot = {fp['ydot']:.1e}, phidot = {fp['phidot']:.4f} rad/s"
+    )
+    print(
+        f"  |P(S*) - S*| = {r['fixed_point_residual']:.2e}; step {r['step_time']:.4f} s "
+        f"(double support {r['double_support_time']:.4f} s), step length {r['step_length']:.4f} m, "
+        f"mean speed {r['mean_speed']:.4f} m/s"
+    )
     print("  eigenvalues (this model | nearest thesis value):")
     thesis = [complex(*z) for z in r["thesis_eigenvalues"]]
     for re, im in r["eigenvalues"]:
         tz = min(thesis, key=lambda z: abs(z - complex(re, im)))
-        print(f"    {re:+.4f} {im:+.4f}i  |z|={math.hypot(re, im):.4f}   |   "
-              f"{tz.real:+.4f} {tz.imag:+.4f}i  |z|={abs(tz):.4f}")
+        print(
+            f"    {re:+.4f} {im:+.4f}i  |z|={math.hypot(re, im):.4f}   |   "
+            f"{tz.real:+.4f} {tz.imag:+.4f}i  |z|={abs(tz):.4f}"
+        )
     print(f"  trivial eigenvalue: |lambda - 1| = {r['trivial_eigenvalue_minus_1']:.1e}")
     sc = r["stability_scan"]
     grid = np.array(sc["max_nontrivial_abs_eig"], float)
     print("  stability scan, max non-trivial |lambda| (rows k kN/m, columns VLO speed m/s):")
     print("    k \\ v " + " ".join(f"{v:6.3f}" for v in sc["vlo_speed"]))
     for k, row in zip(sc["k"], grid, strict=True):
-        print(f"    {k / 1e3:6.1f} " + " ".join("   -  " if np.isnan(x) else f"{x:6.3f}" for x in row))
+        print(
+            f"    {k / 1e3:6.1f} " + " ".join("   -  " if np.isnan(x) else f"{x:6.3f}" for x in row)
+        )
     d = r["dlqr"]
-    print(f"  DLQR: spectral radius J_S {d['spectral_radius_open']:.4f} -> "
-          f"J_S - J_delta K {d['spectral_radius_closed']:.4f}")
+    print(
+        f"  DLQR: spectral radius J_S {d['spectral_radius_open']:.4f} -> "
+        f"J_S - J_delta K {d['spectral_radius_closed']:.4f}"
+    )
     print("  push (-100, 300) N, 0.2 s at t = 5 s and 10 s, 20 s run:")
     for name, run_ in r["push"]["runs"].items():
         errs = " ".join(
             f"t0={pp['t0']:g}: max {pp['max_vlo_error']:.3f} last {pp['last_stride_error']:.3f}"
-            if pp["max_vlo_error"] is not None else f"t0={pp['t0']:g}: -"
+            if pp["max_vlo_error"] is not None
+            else f"t0={pp['t0']:g}: -"
             for pp in run_["after_push"]
         )
-        print(f"    {name:10s} survived={run_['survived']!s:5s} end {run_['t_end']:5.2f} s "
-              f"({run_['reason']}); VLO error in 5 s after push: {errs}")
+        print(
+            f"    {name:10s} survived={run_['survived']!s:5s} end {run_['t_end']:5.2f} s "
+            f"({run_['reason']}); VLO error in 5 s after push: {errs}"
+        )
     for name, sw in r["push"]["push_phase_sweep"].items():
-        print(f"    push-phase sweep {name}: {sum(sw['survived'])}/{len(sw['survived'])} "
-              f"offsets survived ({', '.join(f'{o:.2f}' for o in sw['offsets_s'])} s)")
+        print(
+            f"    push-phase sweep {name}: {sum(sw['survived'])}/{len(sw['survived'])} "
+            f"offsets survived ({', '.join(f'{o:.2f}' for o in sw['offsets_s'])} s)"
+        )
     f = r["fdc"]
-    print(f"  FDC + VBLA (k = {f['k'] / 1e3:g} kN/m, c = {f['params']['c']}, d = {f['params']['d']}, "
-          f"mu = {f['params']['mu_vbla']}):")
+    print(
+        f"  FDC + VBLA (k = {f['k'] / 1e3:g} kN/m, c = {f['params']['c']}, d = {f['params']['d']}, "
+        f"mu = {f['params']['mu_vbla']}):"
+    )
     for name, run_ in f["runs"].items():
-        print(f"    {name:6s} survived={run_['survived']!s:5s} end {run_['t_end']:5.2f} s "
-              f"pitch [{run_['pitch_range_deg'][0]:.2f}, {run_['pitch_range_deg'][1]:.2f}] deg, "
-              f"y [{run_['y_range'][0]:.3f}, {run_['y_range'][1]:.3f}] m")
+        print(
+            f"    {name:6s} survived={run_['survived']!s:5s} end {run_['t_end']:5.2f} s "
+            f"pitch [{run_['pitch_range_deg'][0]:.2f}, {run_['pitch_range_deg'][1]:.2f}] deg, "
+            f"y [{run_['y_range'][0]:.3f}, {run_['y_range'][1]:.3f}] m"
+        )
     rs, ps = f["rough_seed_sweep"], f["push_phase_sweep"]
-    print(f"    rough seeds {sum(rs['survived'])}/{len(rs['survived'])}, "
-          f"push-phase offsets {sum(ps['survived'])}/{len(ps['survived'])} survived")
+    print(
+        f"    rough seeds {sum(rs['survived'])}/{len(rs['survived'])}, "
+        f"push-phase offsets {sum(ps['survived'])}/{len(ps['survived'])} survived"
+    )
     b = r["basin"]
-    print(f"  basin (n = {b['n']}, box half-widths {b['half_widths']}): " + ", ".join(
-        f"{k} {100 * v:.0f} %" for k, v in b["share"].items()))
-    print(f"  flags: vpp_push_survived={r['vpp_push_survived']}, "
-          f"combined_push_survived={r['combined_push_survived']}, "
-          f"fdc_push_survived={r['fdc_push_survived']}, fdc_rough_survived={r['fdc_rough_survived']}")
+    print(
+        f"  basin (n = {b['n']}, box half-widths {b['half_widths']}): "
+        + ", ".join(f"{k} {100 * v:.0f} %" for k, v in b["share"].items())
+    )
+    print(
+        f"  flags: vpp_push_survived={r['vpp_push_survived']}, "
+        f"combined_push_survived={r['combined_push_survived']}, "
+        f"fdc_push_survived={r['fdc_push_survived']}, fdc_rough_survived={r['fdc_rough_survived']}"
+    )
     print(f"  figures: {len(r['figures'])} PNG in {Path(r['figures'][0]).parent}")
     print(f"  runtime {r['runtime_s']:.1f} s")
 

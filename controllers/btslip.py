@@ -185,7 +185,8 @@ class RoughGround:
             raise ValueError(f"h_max must lie in [0, 0.5) m, got {self.h_max!r}")
         if not self.x_end > self.x_start + 2 * self.ramp:
             raise ValueError(
-                f"x_end={self.x_end!r} must exceed x_start + 2 ramp = {self.x_start + 2 * self.ramp}"
+                f"x_end={self.x_end!r} must exceed x_start + 2 ramp "
+                f"= {self.x_start + 2 * self.ramp}"
             )
         rng = np.random.default_rng(self.seed)
         phases = tuple(float(p) for p in rng.uniform(0, 2 * math.pi, len(self.wavelengths)))
@@ -275,9 +276,7 @@ def grf_trunk_moment(X: Sequence[float], geom: LegGeom, f_s: float, tau: float) 
 class Controller(Protocol):
     """What the hybrid simulation asks a template controller."""
 
-    def leg_forces(
-        self, X: Sequence[float], geoms: Sequence[LegGeom]
-    ) -> list[tuple[float, float]]:
+    def leg_forces(self, X: Sequence[float], geoms: Sequence[LegGeom]) -> list[tuple[float, float]]:
         """Axial spring force ``F_s`` and hip torque ``tau`` for each stance leg."""
         ...
 
@@ -297,9 +296,7 @@ class PassiveController:
         self.p = params
         self.vpp = VPPParams(alpha0_deg=alpha0_deg)
 
-    def leg_forces(
-        self, X: Sequence[float], geoms: Sequence[LegGeom]
-    ) -> list[tuple[float, float]]:
+    def leg_forces(self, X: Sequence[float], geoms: Sequence[LegGeom]) -> list[tuple[float, float]]:
         k, L0 = self.p.k, self.p.L0
         return [(k * (L0 - g[0]), 0.0) for g in geoms]
 
@@ -333,9 +330,7 @@ class VPPController:
     def stiffness(self, X: Sequence[float], geoms: Sequence[LegGeom]) -> list[float]:
         return [self.p.k] * len(geoms)
 
-    def leg_forces(
-        self, X: Sequence[float], geoms: Sequence[LegGeom]
-    ) -> list[tuple[float, float]]:
+    def leg_forces(self, X: Sequence[float], geoms: Sequence[LegGeom]) -> list[tuple[float, float]]:
         L0 = self.p.L0
         out = []
         for g, tb, k in zip(geoms, self.tan_betas(X, geoms), self.stiffness(X, geoms), strict=True):
@@ -378,9 +373,7 @@ class FDCController:
             return 0.0
         return min(hi, max(lo, beta))
 
-    def leg_forces(
-        self, X: Sequence[float], geoms: Sequence[LegGeom]
-    ) -> list[tuple[float, float]]:
+    def leg_forces(self, X: Sequence[float], geoms: Sequence[LegGeom]) -> list[tuple[float, float]]:
         k, L0 = self.p.k, self.p.L0
         out = []
         for g in geoms:
@@ -575,7 +568,14 @@ def simulate(
         evs: list[Callable[..., float]] = []
         kinds: list[tuple[str, int]] = []
 
-        def add(fn: Callable[..., float], direction: float, kind: str, leg: int = -1) -> None:
+        def add(
+            fn: Callable[..., float],
+            direction: float,
+            kind: str,
+            leg: int = -1,
+            evs=evs,
+            kinds=kinds,
+        ) -> None:
             fn.terminal = True  # type: ignore[attr-defined]
             fn.direction = direction  # type: ignore[attr-defined]
             evs.append(fn)
@@ -623,10 +623,10 @@ def simulate(
             add(touchdown, -1, "touchdown", sw_leg)
             if cur_feet and not vlo_done:
                 st_leg, st_xf = cur_feet[0][0], cur_feet[0][1]
-                add(lambda _t, Z: (Z[0] - r_h * math.cos(Z[2])) - st_xf, 1, "vlo", st_leg)
+                add(lambda _t, Z, xf=st_xf: (Z[0] - r_h * math.cos(Z[2])) - xf, 1, "vlo", st_leg)
         else:
             xm = 0.5 * (cur_feet[0][1] + cur_feet[1][1])
-            add(lambda _t, Z: Z[0] - xm, 1, "ds_mid")
+            add(lambda _t, Z, xm=xm: Z[0] - xm, 1, "ds_mid")
 
         # An event already at zero where the segment starts (the one that just ended the last
         # segment) would fire again at once: report it on its non-firing side at t0 only.
@@ -731,7 +731,14 @@ def poincare_map(
     """VLO-to-VLO return map ``P(S)`` on flat ground (stance leg 0, foot at the origin)."""
     X0 = vlo_to_state(S, params)
     res = simulate(
-        params, controller, X0, [(0, 0.0, 0.0)], t_end=5.0, stop="vlo", rtol=rtol, atol=atol,
+        params,
+        controller,
+        X0,
+        [(0, 0.0, 0.0)],
+        t_end=5.0,
+        stop="vlo",
+        rtol=rtol,
+        atol=atol,
         record=False,
     )
     if res.fell or res.reason != "stop":
@@ -760,8 +767,15 @@ def _half_step_residual(
 ) -> np.ndarray:
     S = (z[0], HALF_PI, speed, 0.0, z[1])
     res = simulate(
-        params, ctrl, vlo_to_state(S, params), [(0, 0.0, 0.0)], t_end=5.0, stop="ds_mid",
-        rtol=rtol, atol=atol, record=False,
+        params,
+        ctrl,
+        vlo_to_state(S, params),
+        [(0, 0.0, 0.0)],
+        t_end=5.0,
+        stop="ds_mid",
+        rtol=rtol,
+        atol=atol,
+        record=False,
     )
     if res.reason != "stop":
         return np.array([1.0, 1.0]) * (1 + abs(z[0]))
@@ -786,11 +800,16 @@ def find_periodic_gait(
     _check_positive("speed", speed)
     vpp = vpp if vpp is not None else VPPParams()
     if vpp.gamma != 0.0:
-        raise ValueError(f"the symmetric search needs gamma = 0 (reversible model), got {vpp.gamma}")
+        raise ValueError(
+            f"the symmetric search needs gamma = 0 (reversible model), got {vpp.gamma}"
+        )
     ctrl = VPPController(params, vpp)
     sol = root(
-        _half_step_residual, np.asarray(guess, float), args=(speed, params, ctrl, rtol, atol),
-        method="hybr", options={"xtol": 1e-13},
+        _half_step_residual,
+        np.asarray(guess, float),
+        args=(speed, params, ctrl, rtol, atol),
+        method="hybr",
+        options={"xtol": 1e-13},
     )
     z = sol.x
     if np.max(np.abs(_half_step_residual(z, speed, params, ctrl, rtol, atol))) > 1e-9:
@@ -799,8 +818,15 @@ def find_periodic_gait(
         )
     S = np.array([z[0], HALF_PI, speed, 0.0, z[1]])
     res = simulate(
-        params, ctrl, vlo_to_state(S, params), [(0, 0.0, 0.0)], t_end=5.0, stop="vlo",
-        rtol=rtol, atol=atol, record=False,
+        params,
+        ctrl,
+        vlo_to_state(S, params),
+        [(0, 0.0, 0.0)],
+        t_end=5.0,
+        stop="vlo",
+        rtol=rtol,
+        atol=atol,
+        record=False,
     )
     if res.reason != "stop":
         raise RuntimeError(f"periodic candidate does not reach the next VLO: {res.reason}")
@@ -809,9 +835,16 @@ def find_periodic_gait(
     to = next(e.t for e in res.events if e.kind == "takeoff")
     step_length = res.feet[-1][1] - res.feet[0][1]
     return PeriodicGait(
-        params=params, vpp=vpp, S=S, residual=float(np.max(np.abs(S1 - S))),
-        step_time=res.t_end, ds_time=to - td, step_length=step_length,
-        mean_speed=step_length / res.t_end, t_touchdown=td, t_takeoff=to,
+        params=params,
+        vpp=vpp,
+        S=S,
+        residual=float(np.max(np.abs(S1 - S))),
+        step_time=res.t_end,
+        ds_time=to - td,
+        step_length=step_length,
+        mean_speed=step_length / res.t_end,
+        t_touchdown=td,
+        t_takeoff=to,
     )
 
 

@@ -26,7 +26,6 @@ from scipy.interpolate import CubicSpline
 from scipy.linalg import solve_discrete_are
 
 from .btslip import (
-    BTSLIPParams,
     LegGeom,
     PeriodicGait,
     VPPController,
@@ -49,7 +48,7 @@ __all__ = [
 
 @dataclass(frozen=True)
 class FLGains:
-    """Error-dynamics gains (not given in the thesis): ``h1'' + k1 h1' + k2 h1 = 0``, ``h2' + k3 h2 = 0``."""
+    """Error dynamics ``h1'' + k1 h1' + k2 h1 = 0`` and ``h2' + k3 h2 = 0`` (thesis: no values)."""
 
     k1: float = 20.0
     """Damping gain [1/s] (critical damping at 10 rad/s)."""
@@ -124,8 +123,15 @@ class GaitReference:
     def __init__(self, gait: PeriodicGait, dt: float = 0.002) -> None:
         p = gait.params
         res = simulate(
-            p, VPPController(p, gait.vpp), vlo_to_state(gait.S, p), [(0, 0.0, 0.0)],
-            t_end=5.0, stop="vlo", rtol=1e-11, atol=1e-12, max_step=dt,
+            p,
+            VPPController(p, gait.vpp),
+            vlo_to_state(gait.S, p),
+            [(0, 0.0, 0.0)],
+            t_end=5.0,
+            stop="vlo",
+            rtol=1e-11,
+            atol=1e-12,
+            max_step=dt,
         )
         if res.reason != "stop":
             raise RuntimeError(f"the periodic gait does not complete a step: {res.reason}")
@@ -149,7 +155,11 @@ class GaitReference:
         """``ybar``, ``d ybar / ds``, ``d^2 ybar / ds^2`` at ``s``."""
         i, u = self._piece(s)
         c3, c2, c1, c0 = self._cy[i]
-        return ((c3 * u + c2) * u + c1) * u + c0, (3 * c3 * u + 2 * c2) * u + c1, 6 * c3 * u + 2 * c2
+        return (
+            ((c3 * u + c2) * u + c1) * u + c0,
+            (3 * c3 * u + 2 * c2) * u + c1,
+            6 * c3 * u + 2 * c2,
+        )
 
     def xd(self, s: float) -> tuple[float, float]:
         """``xdotbar``, ``d xdotbar / ds`` at ``s``."""
@@ -242,9 +252,7 @@ class CombinedController(VPPController):
         lo, hi = f.k_min_ratio * k0, f.k_max_ratio * k0
         return [min(hi, max(lo, k0 + ui)) for ui in u]
 
-    def leg_forces(
-        self, X: Sequence[float], geoms: Sequence[LegGeom]
-    ) -> list[tuple[float, float]]:
+    def leg_forces(self, X: Sequence[float], geoms: Sequence[LegGeom]) -> list[tuple[float, float]]:
         tbs = self.tan_betas(X, geoms)
         if self.use_fl:
             ks = self._fl_stiffness(X, geoms, tbs)
@@ -259,4 +267,3 @@ class CombinedController(VPPController):
     def stiffness(self, X: Sequence[float], geoms: Sequence[LegGeom]) -> list[float]:
         tbs = self.tan_betas(X, geoms)
         return self._fl_stiffness(X, geoms, tbs) if self.use_fl else [self.p.k] * len(geoms)
-
