@@ -1,17 +1,23 @@
-"""The ``bipedenv`` command line."""
+"""The ``bipedenv`` command line: demo, eval, video, bench, train (``bipedenv CMD --help``)."""
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 # Headless default before mujoco loads its GL backend (``bipedenv`` sets it too).
 if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
     os.environ["MUJOCO_GL"] = "egl"
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+DEMO_SECONDS = 20.0
+VIDEO_FPS = 25
 
 
 def _models_demo(out: Path) -> int:
@@ -51,15 +57,353 @@ def _models_demo(out: Path) -> int:
     return 0
 
 
-def main(argv: Sequence[str] | None = None) -> int:
+def _json_kwargs(text: str | None) -> dict[str, Any]:
+    if not text:
+        return {}
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as err:
+        raise ValueError(f"--env-kwargs must be a JSON object, got {text!r}: {err}") from err
+    if not isinstance(value, dict):
+        raise ValueError(f"--env-kwargs must be a JSON object, got {text!r}")
+    return value
+
+
+def _env_for(policy: str, env_id: str | None, env_kwargs: dict[str, Any]) -> tuple[str, dict]:
+    """The env id and kwargs for ``policy``: what it was trained on, then the user's choices."""
+    from bipedenv.evaluation import DEFAULT_ENV_ID, policy_env_kwargs
+
+    trained_id, trained = policy_env_kwargs(policy)
+    return env_id or trained_id or DEFAULT_ENV_ID, {**trained, **env_kwargs}
+
+
+@dataclasses.dataclass
+class Recording:
+    """What a recorded rollout kept: frames and per-step traces."""
+
+    frames: list[Any]
+    time: list[float]
+    com: list[Any]
+    com_velocity: list[Any]
+    torques: list[Any]
+    grf: list[Any]
+
+
+def _record(policy_spec: str, env_id: str, env_kwargs: dict[str, Any], seed: int,
+            max_steps: int, fps: int | None, width: int = 480,
+            height: int = 360) -> tuple[Any, Recording, tuple[str, ...]]:
+    """One episode of ``policy_spec`` with a frame every 1/fps s (no frames for None) and
+    the traces for the figures; returns the episode metrics, the recording, the motor names."""
+    import numpy as np
+    from tqdm import tqdm
+
+    from bipedenv.evaluation import load_policy, make_env, run_episode
+
+    render = {"render_mode": "rgb_array", "width": width, "height": height} if fps else {}
+    env = make_env(env_id, max_episode_steps=max_steps, **env_kwargs, **render)
+    rec = Recording([], [], [], [], [], [])
+    try:
+        biped = env.unwrapped
+        every = max(1, int(round(1.0 / (fps * biped.dt)))) if fps else 0
+        policy = load_policy(policy_spec, env)
+        bar = tqdm(total=max_steps, desc="rollout", unit="step", mininterval=1.0)
+
+        def on_step(info: dict[str, Any]) -> None:
+            bar.update(1)
+            rec.time.append(float(info["time"]))
+            rec.com.append(np.asarray(info["com"]).copy())
+            rec.com_velocity.append(np.asarray(info["com_velocity"]).copy())
+            rec.torques.append(biped.data.actuator_force.copy())
+            rec.grf.append(np.asarray(info["grf"]).copy())
+            if every and len(rec.time) % every == 1 % every:
+                rec.frames.append(env.render())
+
+        metrics = run_episode(env, policy, seed, on_step=on_step)
+        bar.close()
+        names = tuple(biped.biped.info.actuated_joints)
+    finally:
+        env.close()
+    return metrics, rec, names
+
+
+def _write_video(frames: Sequence[Any], path: Path, fps: int) -> None:
+    import imageio.v2 as imageio
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with imageio.get_writer(path, fps=fps, codec="libx264", macro_block_size=8) as writer:
+        for frame in frames:
+            writer.append_data(frame)
+
+
+def _demo_figures(rec: Recording, names: Sequence[str], out: Path) -> list[Path]:
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    t = np.array(rec.time)
+    com, vel = np.array(rec.com), np.array(rec.com_velocity)
+    torques, grf = np.array(rec.torques), np.array(rec.grf)
+    paths = []
+    fig, (ax1, ax2) = plt.subplots(2, 1, sharex=True, figsize=(8, 5))
+    ax1.plot(t, com[:, 1])
+    ax1.set_ylabel("CoM height (m)")
+    ax2.plot(t, vel[:, 0])
+    ax2.set_ylabel("CoM forward speed (m/s)")
+    ax2.set_xlabel("time (s)")
+    paths.append(out / "com.png")
+    fig.tight_layout()
+    fig.savefig(paths[-1], dpi=110)
+    plt.close(fig)
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for i, name in enumerate(names):
+        ax.plot(t, torques[:, i], label=name, lw=0.8)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("motor torque (N m)")
+    ax.legend(ncol=3, fontsize=8)
+    paths.append(out / "torques.png")
+    fig.tight_layout()
+    fig.savefig(paths[-1], dpi=110)
+    plt.close(fig)
+    fig, (ax1, ax2) = plt.subplots(2, 1, sharex=True, figsize=(8, 5))
+    for leg, side in enumerate(("left", "right")):
+        ax1.plot(t, grf[:, leg, 0], label=side, lw=0.8)
+        ax2.plot(t, grf[:, leg, 1], label=side, lw=0.8)
+    ax1.set_ylabel("GRF x (N)")
+    ax2.set_ylabel("GRF z (N)")
+    ax2.set_xlabel("time (s)")
+    ax1.legend()
+    paths.append(out / "grf.png")
+    fig.tight_layout()
+    fig.savefig(paths[-1], dpi=110)
+    plt.close(fig)
+    return paths
+
+
+def _walk_demo(out: Path, seconds: float, seed: int) -> int:
+    """The 7-link on the thesis terrain with the reference controller, through the env."""
+    from bipedenv.terrain import thesis_terrain
+
+    steps = int(round(seconds * 100))  # the env's default 100 Hz
+    kwargs = {"robot": "seven_link", "terrain": thesis_terrain("seven_link"),
+              "action_mode": "residual"}
+    metrics, rec, names = _record("reference", "BTSLIPWalker-v0", kwargs, seed, steps,
+                                  VIDEO_FPS)
+    out.mkdir(parents=True, exist_ok=True)
+    video = out / "seven_link_thesis.mp4"
+    _write_video(rec.frames, video, VIDEO_FPS)
+    figures = _demo_figures(rec, names, out)
+    print(f"seven_link on the thesis terrain, reference controller, {metrics.duration:.1f} s: "
+          f"distance {metrics.distance:.2f} m, mean speed {metrics.mean_speed:.2f} m/s, "
+          f"success {metrics.success} (fall: {metrics.fall})")
+    for path in (video, *figures):
+        print(f"wrote {path}")
+    return 0
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    if args.models:
+        return _models_demo(args.out)
+    return _walk_demo(args.out, args.seconds, args.seed)
+
+
+def _print_summary(label: str, summary: Any) -> None:
+    cot = summary.cost_of_transport_mean
+    falls = ", ".join(f"{k}: {v}" for k, v in summary.falls.items()) or "none"
+    print(f"{label}: success {summary.success_rate:.0%} over {summary.episodes} episodes, "
+          f"distance {summary.distance_mean:.2f} ± {summary.distance_std:.2f} m, "
+          f"speed {summary.speed_mean:.2f} m/s, cost of transport "
+          f"{'-' if cot is None else f'{cot:.2f}'}, falls {falls}")
+
+
+def _cmd_eval(args: argparse.Namespace) -> int:
+    from bipedenv.evaluation import evaluate, summarize
+
+    env_id, kwargs = _env_for(args.policy, args.env_id, _json_kwargs(args.env_kwargs))
+    results = evaluate(args.policy, env_id=env_id, episodes=args.episodes, seed=args.seed,
+                       env_kwargs=kwargs, max_episode_steps=args.max_steps,
+                       progress=not args.json)
+    summary = summarize(results)
+    record = {"policy": args.policy, "env_id": env_id, "env_kwargs": kwargs,
+              "summary": summary.as_dict(), "episodes": [r.as_dict() for r in results]}
+    text = json.dumps(record, indent=2, default=str)
+    if args.out is not None:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(text)
+    if args.json:
+        print(text)
+    else:
+        for r in results:
+            print(f"  seed {r.seed}: success {r.success}, distance {r.distance:.2f} m, "
+                  f"speed {r.mean_speed:.2f} m/s, fall {r.fall}")
+        _print_summary(f"{args.policy} on {env_id}", summary)
+    if args.out is not None:
+        print(f"wrote {args.out}", file=sys.stderr if args.json else sys.stdout)
+    return 0
+
+
+def _cmd_video(args: argparse.Namespace) -> int:
+    env_id, kwargs = _env_for(args.policy, args.env_id, _json_kwargs(args.env_kwargs))
+    steps = int(round(args.seconds * 100)) if args.max_steps is None else args.max_steps
+    metrics, rec, _ = _record(args.policy, env_id, kwargs, args.seed, steps, args.fps,
+                              args.width, args.height)
+    _write_video(rec.frames, args.out, args.fps)
+    print(f"{args.policy} on {env_id}: distance {metrics.distance:.2f} m, speed "
+          f"{metrics.mean_speed:.2f} m/s, success {metrics.success} (fall: {metrics.fall})")
+    print(f"wrote {args.out} ({len(rec.frames)} frames at {args.fps} fps)")
+    return 0
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from bipedenv import bench
+
+    policies = ([] if args.no_reference else ["reference"]) + list(args.policy)
+    if not policies:
+        raise ValueError("nothing to benchmark: give --policy or drop --no-reference")
+    if args.quick:
+        cells = bench.quick_grid(policies)
+    else:
+        cells = bench.full_grid(robots=args.robots, families=args.terrains, pushes=args.pushes,
+                                policies=policies, seeds=args.seeds,
+                                max_episode_steps=args.max_steps)
+    results = bench.run_cells(cells, workers=args.workers, ray_address=args.ray_address,
+                              progress=not args.json)
+    paths = bench.write_outputs(results, args.out)
+    if args.json:
+        print(json.dumps([{k: v for k, v in r.items() if k != "episodes_detail"}
+                          for r in results], indent=1))
+    else:
+        print(bench.markdown_table(results), end="")
+    for path in paths:
+        print(f"wrote {path}", file=sys.stderr if args.json else sys.stdout)
+    return 0
+
+
+def _cmd_train(args: argparse.Namespace) -> int:
+    from bipedenv.training import train
+
+    run = train(algo=args.algo, env_id=args.env_id, mode=args.mode, timesteps=args.timesteps,
+                seed=args.seed, out=args.out, n_envs=args.n_envs, hyperparams=args.hyperparams,
+                overrides=args.set, eval_freq=args.eval_freq, eval_episodes=args.eval_episodes,
+                eval_max_steps=args.eval_max_steps, checkpoint_freq=args.checkpoint_freq,
+                progress=not args.no_progress)
+    print(f"trained {args.algo} ({run['env_kwargs']['action_mode']}) on {args.env_id} for "
+          f"{run['timesteps']} steps in {run['wall_time_s']:.0f} s")
+    print(f"wrote {args.out} (model.zip, vecnormalize.pkl, best_model.zip, checkpoints/, "
+          f"evaluations.csv, run.json{', tb/' if run['tensorboard'] else ''})")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    import bipedenv
+    from bipedenv.bench import FAMILIES, PUSHES_NS, SEEDS
+    from bipedenv.bench import MAX_STEPS as BENCH_STEPS
+    from bipedenv.evaluation import DEFAULT_ENV_ID
+    from bipedenv.models import ROBOTS
+    from bipedenv.training import ALGOS, EVAL_SEED, MODES
+
+    env_ids = sorted(bipedenv.ENV_IDS)
     parser = argparse.ArgumentParser(prog="bipedenv", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
-    demo = sub.add_parser("demo", help="render both robots on every terrain and print a summary")
+
+    demo = sub.add_parser("demo", help="walk the 7-link on the thesis terrain: video, figures",
+                          description="The 7-link robot walks the thesis terrain with the "
+                          "reference controller through the env; writes an mp4 and figures "
+                          "(CoM height and speed, torques, GRF) and prints distance, speed and "
+                          "success. --models renders both robots on every terrain instead.")
     demo.add_argument("--out", type=Path, default=Path("out/demo"), help="output folder")
+    demo.add_argument("--seconds", type=float, default=DEMO_SECONDS, help="walk duration (s)")
+    demo.add_argument("--seed", type=int, default=0, help="episode seed")
+    demo.add_argument("--models", action="store_true",
+                      help="render both robots on every terrain (PNGs) instead of walking")
+    demo.set_defaults(func=_cmd_demo)
+
+    policy_help = "'reference' (the analytical controller) or a trained model PATH.zip"
+    env_help = ("env id (default: the model's, or the 7-link flat env for the reference); "
+                f"choices: {', '.join(env_ids)}")
+    kwargs_help = ('JSON object of env kwargs over the model\'s, e.g. \'{"terrain": "rough", '
+                   '"terrain_kwargs": {"amplitude": 0.04}}\'')
+
+    ev = sub.add_parser("eval", help="evaluate a policy: success, distance, speed, CoT, falls")
+    ev.add_argument("--policy", default="reference", help=policy_help)
+    ev.add_argument("--env-id", choices=env_ids, default=None, metavar="ENV_ID", help=env_help)
+    ev.add_argument("--env-kwargs", default=None, help=kwargs_help)
+    ev.add_argument("--episodes", type=int, default=10, help="number of episodes")
+    ev.add_argument("--seed", type=int, default=EVAL_SEED,
+                    help=f"first episode seed (default {EVAL_SEED}: not a training seed)")
+    ev.add_argument("--max-steps", type=int, default=None,
+                    help="episode length in env steps (default: the env's 2000 = 20 s)")
+    ev.add_argument("--json", action="store_true", help="print JSON instead of text")
+    ev.add_argument("--out", type=Path, default=None, help="also write the JSON to this file")
+    ev.set_defaults(func=_cmd_eval)
+
+    video = sub.add_parser("video", help="render a rollout of a policy to an mp4")
+    video.add_argument("--policy", default="reference", help=policy_help)
+    video.add_argument("--out", type=Path, default=Path("out/video.mp4"), help="mp4 file")
+    video.add_argument("--env-id", choices=env_ids, default=None, metavar="ENV_ID",
+                       help=env_help)
+    video.add_argument("--env-kwargs", default=None, help=kwargs_help)
+    video.add_argument("--seconds", type=float, default=10.0, help="rollout length (s)")
+    video.add_argument("--max-steps", type=int, default=None,
+                       help="rollout length in env steps (overrides --seconds)")
+    video.add_argument("--seed", type=int, default=0, help="episode seed")
+    video.add_argument("--fps", type=int, default=VIDEO_FPS, help="video frame rate")
+    video.add_argument("--width", type=int, default=480, help="frame width (px)")
+    video.add_argument("--height", type=int, default=360, help="frame height (px)")
+    video.set_defaults(func=_cmd_video)
+
+    be = sub.add_parser("bench", help="benchmark grid: robots x terrains x pushes x policies",
+                        description="Runs every cell of the grid (in parallel) and writes "
+                        "results.csv, results.json, results.md and success heat maps.")
+    be.add_argument("--quick", action="store_true", help="a small grid (seconds)")
+    be.add_argument("--json", action="store_true", help="print JSON instead of the table")
+    be.add_argument("--out", type=Path, default=Path("out/bench"), help="output folder")
+    be.add_argument("--workers", type=int, default=1, help="local worker processes")
+    be.add_argument("--ray-address", default=None,
+                    help="run the cells on this Ray cluster ('auto', 'ray://host:10001', or "
+                    "'local' to start one); needs pip install 'bipedenv[cluster]'")
+    be.add_argument("--policy", action="append", default=[],
+                    help="a trained model PATH.zip to add (repeatable; run on its own robot)")
+    be.add_argument("--no-reference", action="store_true", help="leave the reference out")
+    be.add_argument("--robots", nargs="+", choices=ROBOTS, default=list(ROBOTS))
+    be.add_argument("--terrains", nargs="+", choices=FAMILIES, default=list(FAMILIES))
+    be.add_argument("--pushes", nargs="+", type=float, default=list(PUSHES_NS),
+                    help="backward push impulses on the trunk (N s; 0 = no push)")
+    be.add_argument("--seeds", type=int, default=SEEDS, help="episodes (seeds) per cell")
+    be.add_argument("--max-steps", type=int, default=BENCH_STEPS,
+                    help="episode length in env steps (100 per second)")
+    be.set_defaults(func=_cmd_bench)
+
+    tr = sub.add_parser("train", help="train PPO/SAC, residual on the reference or raw torque",
+                        description="Hyperparameters from bipedenv/hyperparams/{algo}.yml by env "
+                        "id (or --hyperparams), overridden by the flags and --set.")
+    tr.add_argument("--algo", choices=ALGOS, default="ppo")
+    tr.add_argument("--mode", choices=MODES, default=None,
+                    help="action mode (default: the yml's env_kwargs, residual)")
+    tr.add_argument("--timesteps", type=int, default=None, help="budget (default: n_timesteps)")
+    tr.add_argument("--env-id", choices=env_ids, default=DEFAULT_ENV_ID, metavar="ENV_ID",
+                    help=f"choices: {', '.join(env_ids)}")
+    tr.add_argument("--seed", type=int, default=0)
+    tr.add_argument("--out", type=Path, default=Path("runs/ppo"), help="output folder")
+    tr.add_argument("--n-envs", type=int, default=None, help="parallel envs (SubprocVecEnv)")
+    tr.add_argument("--hyperparams", type=Path, default=None, help="a yml file to use instead")
+    tr.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="override a hyperparameter (dotted keys, YAML values), e.g. "
+                    "env_kwargs.residual_scale=0.3; repeatable")
+    tr.add_argument("--eval-freq", type=int, default=10_000, help="steps between evaluations")
+    tr.add_argument("--eval-episodes", type=int, default=5, help="episodes per evaluation")
+    tr.add_argument("--eval-max-steps", type=int, default=1000, help="evaluation episode length")
+    tr.add_argument("--checkpoint-freq", type=int, default=50_000, help="steps between saves")
+    tr.add_argument("--no-progress", action="store_true", help="no progress bar")
+    tr.set_defaults(func=_cmd_train)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
     args = parser.parse_args(argv)
-    if args.command == "demo":
-        return _models_demo(args.out)
-    parser.error(f"unknown command {args.command!r}")
+    try:
+        return int(args.func(args))
+    except ValueError as err:
+        parser.error(str(err))
     return 2
 
 
