@@ -210,6 +210,7 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         self._obs_low, self._obs_high = low, high
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
         self._reference_ctrl = np.zeros(model.nu)
+        self._applied = np.zeros((self.frame_skip, model.nu))
         self._push_force = np.zeros(2)
         self._warnings0 = 0
 
@@ -361,26 +362,30 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         the physics went unstable."""
         model, data = self.model, self.data
         residual = self._action_mode == "residual"
+        lo, hi = self._ctrl_low, self._ctrl_high
         offset = (self._residual_scale * act if residual else act) * self._ctrl_scale
         if not residual:
             offset = offset + self._ctrl_center
-        cost = 0.0
+        applied = self._applied  # the torques of each physics step, for the cost
+        pushes = self._pushes.enabled
         t0 = float(data.time)
-        for _ in range(self.frame_skip):
-            self._apply_pushes()
+        for k in range(self.frame_skip):
+            if pushes:
+                self._apply_pushes()
             mujoco.mj_step1(model, data)
             # The reference runs at every physics step in both modes: its FSM phase is observed.
             ref = self._reference(model, data)
-            ctrl = np.clip(ref + offset, self._ctrl_low, self._ctrl_high) if residual else offset
+            ctrl = np.minimum(np.maximum(ref + offset, lo), hi) if residual else offset
             data.ctrl[:] = ctrl
             mujoco.mj_step2(model, data)
             self._reference_ctrl = ref
-            cost += float(np.sum(np.square((ctrl - self._ctrl_center) / self._ctrl_scale)))
+            applied[k] = ctrl
         # MuJoCo's auto-reset on a blow-up also rewinds the clock.
         unstable = self._warning_count() > self._warnings0 or data.time < t0 or not (
             np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel))
         )
-        return cost / (self.frame_skip * model.nu), bool(unstable)
+        cost = rewards.quadratic_cost((applied - self._ctrl_center) / self._ctrl_scale)
+        return cost, bool(unstable)
 
     def _apply_pushes(self) -> None:
         xfrc = self.data.xfrc_applied

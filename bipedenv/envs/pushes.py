@@ -80,6 +80,11 @@ class PushGenerator:
         self._random: Push | None = None
 
     @property
+    def enabled(self) -> bool:
+        """Whether any push can happen (the env skips the per-step push update otherwise)."""
+        return bool(self.schedule) or self.rate > 0
+
+    @property
     def bodies(self) -> tuple[str, ...]:
         return tuple(sorted({p.body for p in self.schedule} | {self.body}))
 
