@@ -241,6 +241,9 @@ def test_out_of_range_actions_are_clipped() -> None:
         ({"mapping": "pd"}, r"pd.*jt.*osc"),
         ({"friction_range": (0.5, 0.1)}, "friction_range"),
         ({"pushes": [{"time": 1.0, "force": (1, 2), "when": 3}]}, r"when.*time"),
+        ({"push_body": "head"}, r"head.*trunk"),
+        ({"camera_name": "side"}, r"side.*track"),
+        ({"terrain": 3}, "terrain must be"),
     ],
 )
 def test_bad_arguments_raise_listing_the_choices(kwargs: dict, match: str) -> None:

@@ -114,15 +114,8 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         reference_params: Any = None,
         mapping: str = "jt",
     ) -> None:
-        utils.EzPickle.__init__(
-            self, robot, action_mode, terrain, terrain_kwargs, frame_skip, render_mode, width,
-            height, camera_name, forward_reward_weight, target_speed, speed_tolerance,
-            healthy_reward, ctrl_cost_weight, residual_cost_weight, residual_scale,
-            healthy_height_range, healthy_pitch_range, initial_state, reset_noise_scale, friction,
-            friction_range, mass_scale_range, motor_strength_range, pushes, push_rate,
-            push_magnitude_range, push_duration, push_body, push_start, terrain_scan_points,
-            terrain_scan_spacing, exclude_x_position, reference_params, mapping,
-        )
+        # First statement: locals() holds exactly the arguments, which EzPickle rebuilds from.
+        utils.EzPickle.__init__(self, **{k: v for k, v in locals().items() if k != "self"})
         self._robot = _choice("robot", robot, ROBOTS)
         self._action_mode = _choice("action_mode", action_mode, ACTION_MODES)
         self._initial_state = _choice("initial_state", initial_state, INITIAL_STATES)
@@ -190,6 +183,10 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         model = self.model
         self.physics = BipedPhysics(self.biped, self.data)
         info = self.biped.info
+        bodies = [model.body(i).name for i in range(1, model.nbody)]
+        for body in self._pushes.bodies:
+            _choice("push body", body, bodies)
+        _choice("camera_name", camera_name, [model.camera(i).name for i in range(model.ncam)])
         self._push_body_ids = {b: model.body(b).id for b in self._pushes.bodies}
         self._hfield_id = model.hfield(TERRAIN_NAME).id
         lo, hi = model.actuator_ctrlrange.T.copy()
