@@ -145,7 +145,7 @@ def test_reference_policy_predict_follows_sb3_conventions() -> None:
 
 @pytest.mark.parametrize("breakage", ["gear", "timestep"])
 def test_blow_up_ends_the_episode_without_raising(breakage: str) -> None:
-    env = gym.make("BTSLIPWalker5Link-v0", action_mode="torque")
+    env = gym.make("BTSLIPWalker5Link-v0", action_mode="torque", target_speed=0.0)
     obs, _ = env.reset(seed=0)
     model = env.unwrapped.model
     nominal = (model.actuator_gear.copy(), model.opt.timestep)
@@ -159,6 +159,7 @@ def test_blow_up_ends_the_episode_without_raising(breakage: str) -> None:
             break
     assert terminated and info["sim_unstable"] and info["fall"] == "sim_unstable"
     assert np.isfinite(reward) and env.observation_space.contains(obs)
+    assert info["reward_forward"] == info["reward_alive"] == 0.0
     model.actuator_gear[:], model.opt.timestep = nominal
     obs, info = env.reset(seed=1)
     _, _, terminated, _, info = env.step(np.zeros(4))

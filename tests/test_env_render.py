@@ -63,3 +63,12 @@ def test_record_video_writes_an_mp4(tmp_path: Path) -> None:
     env.close()
     videos = list((tmp_path / "videos").glob("*.mp4"))
     assert len(videos) == 1 and videos[0].stat().st_size > 1000
+
+
+def test_human_mode_needs_a_display_and_says_so() -> None:
+    from bipedenv.envs.base import RENDER_MODES
+
+    if "human" in RENDER_MODES:
+        pytest.skip("a display is present: 'human' opens a window")
+    with pytest.raises(ValueError, match="needs a display"):
+        gym.make("BTSLIPWalker-v0", render_mode="human")

@@ -321,7 +321,7 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         terminated = bool(fall)
         x_velocity = 0.0 if unstable else rewards.forward_progress(x_before, phys.hip_x, self.dt)
 
-        if self._target_speed is None:
+        if self._target_speed is None or unstable:  # a blow-up earns no tracking reward
             forward = x_velocity
         else:
             forward = rewards.speed_tracking(x_velocity, self._target_speed, self._speed_tolerance)
