@@ -66,9 +66,11 @@ def test_record_video_writes_an_mp4(tmp_path: Path) -> None:
 
 
 def test_human_mode_needs_a_display_and_says_so() -> None:
+    from bipedenv.envs import BTSLIPWalkerEnv
     from bipedenv.envs.base import RENDER_MODES
 
     if "human" in RENDER_MODES:
         pytest.skip("a display is present: 'human' opens a window")
+    # Directly: gymnasium.make would wrap an undeclared "human" in its HumanRendering wrapper.
     with pytest.raises(ValueError, match="needs a display"):
-        gym.make("BTSLIPWalker-v0", render_mode="human")
+        BTSLIPWalkerEnv(render_mode="human")
