@@ -249,3 +249,17 @@ def test_out_of_range_actions_are_clipped() -> None:
 def test_bad_arguments_raise_listing_the_choices(kwargs: dict, match: str) -> None:
     with pytest.raises(ValueError, match=match):
         BTSLIPWalkerEnv(**kwargs)
+
+
+def test_headless_import_picks_an_offscreen_gl_backend_unless_one_is_set() -> None:
+    import ctypes.util
+    import os
+
+    code = "import os, bipedenv; print(os.environ.get('MUJOCO_GL'))"
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "MUJOCO_GL")}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120, check=True, env=env)
+    assert out.stdout.strip() == ("egl" if ctypes.util.find_library("EGL") else "osmesa")
+    chosen = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                            timeout=120, check=True, env={**env, "MUJOCO_GL": "glfw"})
+    assert chosen.stdout.strip() == "glfw"
