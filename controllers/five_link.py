@@ -65,8 +65,9 @@ class FiveLinkParams:
     * damping signs: the thesis's ``+k_d Ldot`` and ``+thetadot`` are made to damp.
 
     Additions the thesis does not have: double support (``trailing_timeout``), the swing-rule
-    gap fix (``extend_lead``), the stance rest-length floor at touchdown
-    (``touchdown_preload``), contact debouncing and the feasible-set margin.
+    gap fix (``extend_lead``), the stance rest length engaged relative to the touchdown length
+    (``preload_max``, ``preload_min``, ``rest_ramp_time``), contact debouncing and the
+    feasible-set margin.
     """
 
     k: float = 7500.0  # virtual leg stiffness, N/m (thesis)
@@ -79,10 +80,12 @@ class FiveLinkParams:
     mu: float = 0.5  # VBLA (thesis)
     pitch_ref: float = -0.09  # trunk pitch target, rad (not in the thesis for the 5-link)
     retracted_fraction: float = 0.8  # L_d = 0.8 L0 while retracted (thesis)
+    scuff_fraction: float = 0.6  # L_d while the swing foot touches the ground behind the hip
     extend_angle: float = math.pi / 18  # extend once psi_sw > pi/18 (thesis) ...
     extend_lead: float = 0.1  # ... or once within this of the VBLA target, rad (gap fix)
-    touchdown_preload: float = 0.0  # stance rest length vs touchdown length + this, m
-    rest_from_touchdown: bool = False  # stance rest length = L_td + preload (else max(L0, ..))
+    preload_max: float = 0.03  # stance rest length <= touchdown length + this, m
+    preload_min: float = 0.005  # stance rest length >= touchdown length + this, m
+    rest_ramp_time: float = 0.15  # a shortened rest length returns to L0 over this, s
     friction: float | None = None  # estimated friction for the GRF cone (None: unilateral only)
     beta_margin: float = 0.05  # keep beta this far inside the feasible set, rad
     touch_threshold: float = 2.0  # foot touch force that counts as contact, N
@@ -92,8 +95,8 @@ class FiveLinkParams:
 
     def __post_init__(self) -> None:
         positive = ("k", "rest_length", "c_sw", "min_swing_time", "trailing_timeout")
-        non_negative = ("k_d", "c", "d", "d_sw", "extend_lead", "touchdown_preload",
-                        "beta_margin", "touch_threshold")
+        non_negative = ("k_d", "c", "d", "d_sw", "extend_lead", "preload_max", "preload_min",
+                        "rest_ramp_time", "beta_margin", "touch_threshold")
         for name in positive:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
@@ -104,6 +107,8 @@ class FiveLinkParams:
                 raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
         if not 0.0 <= self.mu <= 1.0:
             raise ValueError(f"mu must be in [0, 1], got {self.mu!r}")
+        if not 0.0 < self.scuff_fraction <= 1.0:
+            raise ValueError(f"scuff_fraction must be in (0, 1], got {self.scuff_fraction!r}")
         if not 0.0 < self.retracted_fraction <= 1.0:
             raise ValueError(
                 f"retracted_fraction must be in (0, 1], got {self.retracted_fraction!r}")
@@ -121,7 +126,7 @@ class _Leg:
     """Per-leg controller state (FSM mode, debounce counters, timers)."""
 
     __slots__ = ("side", "leg", "touch_adr", "mode", "contact", "count", "since",
-                 "extended", "rest", "log", "act_ids", "lo", "hi")
+                 "extended", "rest", "td_time", "log", "act_ids", "lo", "hi")
 
     def __init__(self, side: str, leg: VirtualLeg, touch_adr: int, act_ids: list[int],
                  lo: list[float], hi: list[float]) -> None:
@@ -136,7 +141,8 @@ class _Leg:
         self.count = 0
         self.since = 0.0  # time the current mode began
         self.extended = False  # swing: past the retraction window
-        self.rest = 0.0  # stance rest length of this support phase
+        self.rest = 0.0  # stance rest length at the start of this support phase
+        self.td_time = 0.0  # time this support phase began
         self.log = LegLog()
 
 
@@ -220,7 +226,7 @@ class FiveLinkController:
             log = leg.log
             beta = 0.0
             if leg.mode == "stance":
-                target = leg.rest
+                target = self._rest_now(leg, t)
                 radial = spring_damper(p.k, p.k_d, target, vl.length, vl.length_rate)
                 gamma_com = math.atan2(com[2] - vl.end_z, com[0] - vl.end_x)
                 eta = vl.angle - gamma_com
@@ -228,7 +234,7 @@ class FiveLinkController:
                 beta = clip_beta(eta + beta_tilde, vl.angle, p.friction, p.beta_margin)
                 tangential = grf_polar(radial, beta)
             elif leg.mode == "trailing":
-                target = leg.rest
+                target = self._rest_now(leg, t)
                 radial = spring_damper(p.k, p.k_d, target, vl.length, vl.length_rate)
                 tangential = 0.0
             else:
@@ -236,9 +242,14 @@ class FiveLinkController:
                 if not leg.extended and psi > min(p.extend_angle,
                                                   alpha_d - HALF_PI - p.extend_lead):
                     leg.extended = True  # hysteresis: stay extended until touchdown
-                target = (p.rest_length if leg.extended else
-                          retraction_five_link(psi, p.rest_length, p.retracted_fraction,
-                                               p.extend_angle))
+                if leg.contact and psi <= 0.0:
+                    # a scuff: the foot caught the ground before passing under the hip; lift it
+                    target = p.scuff_fraction * p.rest_length
+                elif leg.extended:
+                    target = p.rest_length
+                else:
+                    target = retraction_five_link(psi, p.rest_length, p.retracted_fraction,
+                                                  p.extend_angle)
                 radial = spring_damper(p.k, p.k_d, target, vl.length, vl.length_rate,
                                        unilateral=False)
                 tau_alpha = swing_angle_pd(alpha_d, vl.angle, vl.angle_rate, p.c_sw, p.d_sw)
@@ -308,6 +319,7 @@ class FiveLinkController:
         stance.mode = "stance"
         stance.contact = True
         stance.rest = self._stance_rest(stance.leg.length)
+        stance.td_time = t
         stance.since = t
         swing.mode = "swing"
         swing.since = t
@@ -320,7 +332,8 @@ class FiveLinkController:
         st = self.state
         for leg in self.legs:
             if leg.mode == "trailing":
-                force = p.k * (leg.rest - leg.leg.length) - p.k_d * leg.leg.length_rate
+                rest = self._rest_now(leg, t)
+                force = p.k * (rest - leg.leg.length) - p.k_d * leg.leg.length_rate
                 if force <= 0.0 or not leg.contact or t - leg.since > p.trailing_timeout:
                     self._begin_swing(leg, t)
         for leg in self.legs:
@@ -336,14 +349,31 @@ class FiveLinkController:
                 leg.mode = "stance"
                 leg.since = t
                 leg.rest = self._stance_rest(leg.leg.length)
+                leg.td_time = t
                 st.stance = leg.side
                 st.steps += 1
         st.double_support = any(leg.mode == "trailing" for leg in self.legs)
 
     def _stance_rest(self, touchdown_length: float) -> float:
+        """Rest length of a new support phase, engaged relative to the touchdown length.
+
+        Thesis: always L0. A leg landing short (a crest, or the hip low) would then start with
+        ``k (L0 - L_td)`` of stored energy (20 J for a 7 cm short landing: the robot hops off
+        the bump); a leg landing longer than L0 (a trough) would have no force and with it no
+        tangential force, i.e. no trunk control (SPEC §5). So the spring starts at most
+        ``preload_max`` and at least ``preload_min`` compressed; :meth:`_rest_now` brings a
+        shortened rest length back to L0 during the stance.
+        """
         p = self.params
-        engaged = touchdown_length + p.touchdown_preload
-        return engaged if p.rest_from_touchdown else max(p.rest_length, engaged)
+        return max(min(p.rest_length, touchdown_length + p.preload_max),
+                   touchdown_length + p.preload_min)
+
+    def _rest_now(self, leg: _Leg, t: float) -> float:
+        p = self.params
+        if leg.rest >= p.rest_length or p.rest_ramp_time <= 0.0:
+            return leg.rest
+        share = min(1.0, (t - leg.td_time) / p.rest_ramp_time)
+        return leg.rest + share * (p.rest_length - leg.rest)
 
     def _begin_swing(self, leg: _Leg, t: float) -> None:
         leg.mode = "swing"
