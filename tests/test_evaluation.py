@@ -1,0 +1,118 @@
+"""The evaluation loop: metrics, seeding, the reference through torque-mode predict and through
+a zero residual, model loading errors."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from bipedenv.evaluation import (
+    EpisodeMetrics,
+    evaluate,
+    load_policy,
+    make_env,
+    normalizer_path,
+    run_episode,
+    summarize,
+)
+
+FLAT = "BTSLIPWalker7Link-v0"
+
+
+class ZeroTorque:
+    """Torque mode with zero action: the robot collapses."""
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        return np.zeros(6, dtype=np.float32), state
+
+
+def test_reference_walks_flat_ground() -> None:
+    results = evaluate("reference", env_id=FLAT, episodes=2, max_episode_steps=300)
+    assert [r.seed for r in results] == [0, 1]
+    for r in results:
+        assert r.success and r.fall == "none"
+        assert r.steps == 300 and r.duration == pytest.approx(3.0)
+        # the 7-link's nominal gait is ~0.8 m/s
+        assert 0.6 < r.mean_speed < 1.1
+        assert r.distance == pytest.approx(r.mean_speed * r.duration)
+        assert 0.1 < r.cost_of_transport < 3.0
+
+
+def test_torque_predict_and_zero_residual_give_the_same_metrics() -> None:
+    """frame_skip=1, so torque-mode predict replays the reference with one physics step of
+    hold; a zero residual is the reference itself."""
+    kwargs = {"frame_skip": 1}
+    torque = evaluate("reference", env_id=FLAT, seeds=[3], max_episode_steps=2000,
+                      env_kwargs={**kwargs, "action_mode": "torque"})[0]
+    residual = evaluate("reference", env_id=FLAT, seeds=[3], max_episode_steps=2000,
+                        env_kwargs={**kwargs, "action_mode": "residual"})[0]
+    assert torque.success == residual.success is True
+    assert torque.fall == residual.fall == "none"
+    assert torque.steps == residual.steps
+    assert torque.distance == pytest.approx(residual.distance, rel=0.02)
+    assert torque.mean_speed == pytest.approx(residual.mean_speed, rel=0.02)
+    assert torque.cost_of_transport == pytest.approx(residual.cost_of_transport, rel=0.05)
+
+
+def test_episodes_depend_only_on_their_seed() -> None:
+    a = evaluate("reference", env_id="BTSLIPWalkerRough-v0", seeds=[5, 6], max_episode_steps=150)
+    b = evaluate("reference", env_id="BTSLIPWalkerRough-v0", seeds=[6], max_episode_steps=150)
+    assert a[1] == b[0]
+    assert a[0] != a[1]
+
+
+def test_a_fall_is_reported_with_its_cause() -> None:
+    env = make_env(FLAT, max_episode_steps=300, action_mode="torque")
+    try:
+        r = run_episode(env, ZeroTorque(), seed=0)
+    finally:
+        env.close()
+    assert not r.success
+    assert r.fall != "none" and r.steps < 300
+    s = summarize([r])
+    assert s.falls == {r.fall: 1} and s.success_rate == 0.0
+
+
+def test_summary_and_json_safe_cost_of_transport() -> None:
+    still = EpisodeMetrics(seed=0, success=False, distance=0.0, duration=1.0, mean_speed=0.0,
+                           cost_of_transport=math.inf, fall="trunk_pitch", steps=10,
+                           episode_return=1.0)
+    walk = EpisodeMetrics(seed=1, success=True, distance=2.0, duration=2.0, mean_speed=1.0,
+                          cost_of_transport=0.5, fall="none", steps=20, episode_return=3.0)
+    s = summarize([still, walk])
+    assert s.success_rate == 0.5 and s.distance_mean == 1.0
+    assert s.cost_of_transport_mean == 0.5  # the infinite one is left out
+    assert s.falls == {"trunk_pitch": 1}
+    assert still.as_dict()["cost_of_transport"] is None
+    with pytest.raises(ValueError, match="zero episodes"):
+        summarize([])
+
+
+def test_bad_input_names_the_choices(tmp_path) -> None:
+    with pytest.raises(ValueError, match="valid choices"):
+        make_env("Walker2d-v5")
+    env = make_env(FLAT, max_episode_steps=10)
+    try:
+        with pytest.raises(ValueError, match="'reference' or a path"):
+            load_policy("ppo", env)
+        with pytest.raises(ValueError, match="no model file"):
+            load_policy(str(tmp_path / "missing.zip"), env)
+        bad = tmp_path / "bad.zip"
+        bad.write_text("not a zip")
+        with pytest.raises(ValueError, match="not a Stable-Baselines3 model"):
+            load_policy(str(bad), env)
+    finally:
+        env.close()
+
+
+def test_normalizer_next_to_final_best_and_checkpoint_models(tmp_path) -> None:
+    (tmp_path / "vecnormalize.pkl").write_bytes(b"")
+    (tmp_path / "best_model_vecnormalize.pkl").write_bytes(b"")
+    (tmp_path / "rl_model_vecnormalize_100_steps.pkl").write_bytes(b"")
+    assert normalizer_path(tmp_path / "model.zip") == tmp_path / "vecnormalize.pkl"
+    assert normalizer_path(tmp_path / "best_model.zip") == tmp_path / "best_model_vecnormalize.pkl"
+    assert (normalizer_path(tmp_path / "rl_model_100_steps.zip")
+            == tmp_path / "rl_model_vecnormalize_100_steps.pkl")
+    assert normalizer_path(tmp_path / "sub" / "model.zip") is None
