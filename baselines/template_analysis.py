@@ -92,6 +92,23 @@ def keeps_walking(res: SimResult, t_end: float) -> bool:
     )
 
 
+def walks_without_flight(res: SimResult, t_end: float) -> bool:
+    """``keeps_walking`` and no flight phase in the last 5 s (a walking, not a running gait)."""
+    return keeps_walking(res, t_end) and res.n_flights(after=t_end - 5.0) == 0
+
+
+def _sweep_entry(key: str, values: list, runs_: list[SimResult]) -> dict:
+    ok = [keeps_walking(r, 20.0) for r in runs_]
+    no_fl = [walks_without_flight(r, 20.0) for r in runs_]
+    return {
+        key: values,
+        "survived": ok,
+        "share": float(np.mean(ok)),
+        "walking_without_flight": no_fl,
+        "share_without_flight": float(np.mean(no_fl)),
+    }
+
+
 def vlo_errors(res: SimResult, S_star: np.ndarray) -> list[tuple[float, float]]:
     """(t, max_i |S_i - S*_i|) at every VLO."""
     return [(e.t, float(np.max(np.abs(state_to_vlo(e.X) - S_star)))) for e in res.vlo]
@@ -198,6 +215,8 @@ def push_section(gait: PeriodicGait, quick: bool) -> tuple[dict, dict[str, SimRe
             )
         out["runs"][name] = {
             "survived": keeps_walking(res, 20.0),
+            "walking_without_flight": walks_without_flight(res, 20.0),
+            "n_flights": res.n_flights(),
             "t_end": res.t_end,
             "reason": res.reason,
             "n_vlo": len(res.vlo),
@@ -208,13 +227,20 @@ def push_section(gait: PeriodicGait, quick: bool) -> tuple[dict, dict[str, SimRe
     offsets = np.arange(0.0, 0.41, 0.05) if not quick else np.array([0.2])
     sweep = {}
     for name in ("vpp", "combined"):
-        ok = []
-        for dt in offsets:
-            pushes = [Push(ps.t0 + dt, ps.duration, ps.fx, ps.fy, ps.offset) for ps in VPP_PUSHES]
-            ok.append(
-                keeps_walking(run(p, make(name), X0, t_end=20.0, pushes=pushes, record=False), 20.0)
+        runs_ = [
+            run(
+                p,
+                make(name),
+                X0,
+                t_end=20.0,
+                record=False,
+                pushes=[
+                    Push(ps.t0 + dt, ps.duration, ps.fx, ps.fy, ps.offset) for ps in VPP_PUSHES
+                ],
             )
-        sweep[name] = {"offsets_s": offsets.tolist(), "survived": ok, "share": float(np.mean(ok))}
+            for dt in offsets
+        ]
+        sweep[name] = _sweep_entry("offsets_s", offsets.tolist(), runs_)
     out["push_phase_sweep"] = sweep
     out["_K"] = K
     out["_ref"] = ref
@@ -238,6 +264,8 @@ def fdc_section(gait: PeriodicGait, quick: bool) -> tuple[dict, dict[str, SimRes
         late = res.X[res.t > 15.0]
         out["runs"][name] = {
             "survived": keeps_walking(res, 20.0),
+            "walking_without_flight": walks_without_flight(res, 20.0),
+            "n_flights": res.n_flights(),
             "t_end": res.t_end,
             "reason": res.reason,
             "n_vlo": len(res.vlo),
@@ -248,40 +276,32 @@ def fdc_section(gait: PeriodicGait, quick: bool) -> tuple[dict, dict[str, SimRes
             "y_range": [float(res.X[:, 1].min()), float(res.X[:, 1].max())],
             "speed_last_5s": float(np.mean(late[:, 3])) if late.size else None,
         }
-    seeds = range(1, 11) if not quick else range(1, 2)
-    rough_ok = [
-        keeps_walking(
-            run(
-                p,
-                FDCController(p, fdc),
-                X0,
-                t_end=20.0,
-                record=False,
-                ground=RoughGround(h_max=0.02, x_start=1.0, x_end=12.0, seed=s),
-            ),
-            20.0,
+    seeds = list(range(1, 11)) if not quick else [1]
+    rough_runs = [
+        run(
+            p,
+            FDCController(p, fdc),
+            X0,
+            t_end=20.0,
+            record=False,
+            ground=RoughGround(h_max=0.02, x_start=1.0, x_end=12.0, seed=sd),
         )
-        for s in seeds
+        for sd in seeds
     ]
     offsets = np.arange(0.0, 0.41, 0.05) if not quick else np.array([0.2])
-    push_ok = []
-    for dt in offsets:
-        pushes = [Push(ps.t0 + dt, ps.duration, ps.fx, ps.fy, ps.offset) for ps in FDC_PUSHES]
-        push_ok.append(
-            keeps_walking(
-                run(p, FDCController(p, fdc), X0, t_end=20.0, pushes=pushes, record=False), 20.0
-            )
+    push_runs = [
+        run(
+            p,
+            FDCController(p, fdc),
+            X0,
+            t_end=20.0,
+            record=False,
+            pushes=[Push(ps.t0 + dt, ps.duration, ps.fx, ps.fy, ps.offset) for ps in FDC_PUSHES],
         )
-    out["rough_seed_sweep"] = {
-        "seeds": list(seeds),
-        "survived": rough_ok,
-        "share": float(np.mean(rough_ok)),
-    }
-    out["push_phase_sweep"] = {
-        "offsets_s": offsets.tolist(),
-        "survived": push_ok,
-        "share": float(np.mean(push_ok)),
-    }
+        for dt in offsets
+    ]
+    out["rough_seed_sweep"] = _sweep_entry("seeds", seeds, rough_runs)
+    out["push_phase_sweep"] = _sweep_entry("offsets_s", offsets.tolist(), push_runs)
     return out, results
 
 
@@ -302,21 +322,27 @@ def basin_section(
         "seed": seed,
         "half_widths": list(BASIN_SCALE),
         "share": {},
+        "share_without_flight": {},
         "survived": {},
     }
     for name, mk in makers.items():
-        ok = []
+        ok: list[bool] = []
+        no_fl: list[bool] = []
         for d in dS:
             S = gait.S + d
             pp, ctrl = mk()
             X0 = vlo_to_state(S, pp)
             if X0[1] - pp.r_h * math.sin(X0[2]) >= pp.L0:  # stance leg longer than L0: no VLO
                 ok.append(False)
+                no_fl.append(False)
                 continue
             res = run(pp, ctrl, X0, t_end=30.0, stop="vlo", n_stop=20, record=False)
             ok.append(res.reason == "stop")
+            t10 = res.vlo[9].t if len(res.vlo) >= 10 else math.inf
+            no_fl.append(ok[-1] and res.n_flights(after=t10) == 0)
         out["survived"][name] = ok
         out["share"][name] = float(np.mean(ok))
+        out["share_without_flight"][name] = float(np.mean(no_fl))
     out["perturbations"] = dS.tolist()
     return out
 
@@ -567,7 +593,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         "fdc": fdc,
         "fdc_push_survived": fdc["runs"]["push"]["survived"],
         "fdc_rough_survived": fdc["runs"]["rough"]["survived"],
-        "basin": {k: basin[k] for k in ("n", "seed", "half_widths", "share")},
+        "basin": {
+            k: basin[k] for k in ("n", "seed", "half_widths", "share", "share_without_flight")
+        },
         "figures": figures,
         "quick": args.quick,
         "runtime_s": time.perf_counter() - t_start,
@@ -628,12 +656,13 @@ def print_table(r: dict) -> None:
         )
         print(
             f"    {name:10s} survived={run_['survived']!s:5s} end {run_['t_end']:5.2f} s "
-            f"({run_['reason']}); VLO error in 5 s after push: {errs}"
+            f"({run_['reason']}), flights {run_['n_flights']}; VLO error in 5 s after push: {errs}"
         )
     for name, sw in r["push"]["push_phase_sweep"].items():
         print(
             f"    push-phase sweep {name}: {sum(sw['survived'])}/{len(sw['survived'])} "
-            f"offsets survived ({', '.join(f'{o:.2f}' for o in sw['offsets_s'])} s)"
+            f"offsets survived, {sum(sw['walking_without_flight'])} without flight at the end "
+            f"(offsets {', '.join(f'{o:.2f}' for o in sw['offsets_s'])} s)"
         )
     f = r["fdc"]
     print(
@@ -642,19 +671,24 @@ def print_table(r: dict) -> None:
     )
     for name, run_ in f["runs"].items():
         print(
-            f"    {name:6s} survived={run_['survived']!s:5s} end {run_['t_end']:5.2f} s "
+            f"    {name:6s} survived={run_['survived']!s:5s} "
+            f"walking without flight={run_['walking_without_flight']!s:5s} "
+            f"(flights {run_['n_flights']}) end {run_['t_end']:5.2f} s "
             f"pitch [{run_['pitch_range_deg'][0]:.2f}, {run_['pitch_range_deg'][1]:.2f}] deg, "
             f"y [{run_['y_range'][0]:.3f}, {run_['y_range'][1]:.3f}] m"
         )
     rs, ps = f["rough_seed_sweep"], f["push_phase_sweep"]
     print(
-        f"    rough seeds {sum(rs['survived'])}/{len(rs['survived'])}, "
-        f"push-phase offsets {sum(ps['survived'])}/{len(ps['survived'])} survived"
+        f"    rough seeds {sum(rs['survived'])}/{len(rs['survived'])} survived "
+        f"({sum(rs['walking_without_flight'])} without flight), push-phase offsets "
+        f"{sum(ps['survived'])}/{len(ps['survived'])} ({sum(ps['walking_without_flight'])})"
     )
     b = r["basin"]
     print(
         f"  basin (n = {b['n']}, box half-widths {b['half_widths']}): "
         + ", ".join(f"{k} {100 * v:.0f} %" for k, v in b["share"].items())
+        + " walk 20 steps; without flight in steps 10-20: "
+        + ", ".join(f"{k} {100 * v:.0f} %" for k, v in b["share_without_flight"].items())
     )
     print(
         f"  flags: vpp_push_survived={r['vpp_push_survived']}, "

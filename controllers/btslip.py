@@ -430,6 +430,12 @@ class SimResult:
     def vlo(self) -> list[EventRecord]:
         return [e for e in self.events if e.kind == "vlo"]
 
+    def n_flights(self, after: float = -math.inf) -> int:
+        """Number of flight phases (both feet off the ground) starting after ``after``."""
+        return sum(
+            1 for e in self.events if e.kind == "takeoff" and e.detail == "flight" and e.t > after
+        )
+
 
 def vlo_to_state(S: Sequence[float], params: BTSLIPParams, x_foot: float = 0.0) -> np.ndarray:
     """Full state at VLO (hip above the stance foot at ``x_foot``) from ``S``."""
@@ -675,7 +681,7 @@ def simulate(
             return finish(True, kind[5:])
         if kind == "takeoff":
             feet = [f for f in cur_feet if f[0] != leg]
-            events.append(EventRecord(t, "takeoff", leg, tuple(X)))
+            events.append(EventRecord(t, "takeoff", leg, tuple(X), "" if feet else "flight"))
             last_off = leg
             landed_from_flight = False
             if not feet and not allow_flight:
