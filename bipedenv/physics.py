@@ -45,15 +45,18 @@ class BipedPhysics:
         self._foot_slot[self.foot_geom_ids] = np.arange(self.foot_geom_ids.size)
         self._force6 = np.zeros(6)
         self.total_mass = float(model.body_subtreemass[self.trunk_id])
+        self._hip_rest = model.body(info.trunk).pos.copy()
 
     # --- trunk -------------------------------------------------------------------------------
     @property
     def hip_x(self) -> float:
-        return float(self.data.qpos[self.qpos_x])
+        """Hip x (m) from qpos alone: the slide joints measure from the trunk body's rest pose."""
+        return float(self.data.qpos[self.qpos_x]) + self._hip_rest[0]
 
     @property
     def hip_z(self) -> float:
-        return float(self.data.qpos[self.qpos_z])
+        """Hip z (m, world) from qpos alone."""
+        return float(self.data.qpos[self.qpos_z]) + self._hip_rest[2]
 
     @property
     def pitch(self) -> float:
@@ -63,9 +66,6 @@ class BipedPhysics:
     @property
     def pitch_rate(self) -> float:
         return float(self.data.qvel[self.dof_pitch])
-
-    def hip_height_above_ground(self) -> float:
-        return self.hip_z - float(self.biped.height_at(self.hip_x))
 
     # --- whole body --------------------------------------------------------------------------
     def com(self) -> np.ndarray:

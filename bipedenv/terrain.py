@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field, fields, replace
+from functools import cached_property
 from typing import Any, ClassVar
 
 import numpy as np
@@ -281,11 +282,12 @@ class HeightProfile:
     elevation: float
     z_offset: float
 
-    @property
+    # Cached: height_at runs in control loops, and rebuilding 8000-point arrays per call dominated.
+    @cached_property
     def xs(self) -> np.ndarray:
         return self.grid.xs
 
-    @property
+    @cached_property
     def surface(self) -> np.ndarray:
         return self.z_offset + self.elevation * self.data.astype(np.float64)
 

@@ -186,7 +186,8 @@ def test_robot_dropped_with_zero_torque_comes_to_rest(robot: str, terrain: Terra
     assert data.warning[mujoco.mjtWarning.mjWARN_CONTACTFULL].number == 0
     assert worst < 0.005
     assert np.abs(data.qvel).max() < 0.01, "did not come to rest in 10 s"
-    assert math.isfinite(physics.hip_height_above_ground())
+    mujoco.mj_forward(model, data)
+    assert physics.trunk_height() == pytest.approx(physics.hip_z - biped.height_at(physics.hip_x))
 
 
 def test_friction_is_a_parameter_and_bad_values_are_rejected() -> None:
