@@ -70,7 +70,8 @@ _LEG_JOINTS = ("hip", "knee")  # driven by the virtual-leg forces; the ankle has
 
 @dataclass(frozen=True)
 class SevenLinkParams:
-    """Controller parameters of the 7-link; defaults are the thesis's Table 4.3 where it walks.
+    """Controller parameters of the 7-link; defaults are the thesis's chapter-4 control table where
+    it walks.
 
     Thesis values that were changed (why: ``docs/thesis-notes-seven-link.md``):
 
