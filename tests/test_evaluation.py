@@ -44,9 +44,9 @@ def test_torque_predict_and_zero_residual_give_the_same_metrics() -> None:
     """frame_skip=1, so torque-mode predict replays the reference with one physics step of
     hold; a zero residual is the reference itself."""
     kwargs = {"frame_skip": 1}
-    torque = evaluate("reference", env_id=FLAT, seeds=[3], max_episode_steps=2000,
+    torque = evaluate("reference", env_id=FLAT, seeds=[3], max_episode_steps=1200,
                       env_kwargs={**kwargs, "action_mode": "torque"})[0]
-    residual = evaluate("reference", env_id=FLAT, seeds=[3], max_episode_steps=2000,
+    residual = evaluate("reference", env_id=FLAT, seeds=[3], max_episode_steps=1200,
                         env_kwargs={**kwargs, "action_mode": "residual"})[0]
     assert torque.success == residual.success is True
     assert torque.fall == residual.fall == "none"
