@@ -1,4 +1,4 @@
-"""The ``bipedenv`` command line: demo, eval, video, bench, train (``bipedenv CMD --help``)."""
+"""The ``bipedenv`` command line: demo, eval, video, bench, train, curves (``CMD --help``)."""
 
 from __future__ import annotations
 
@@ -292,6 +292,20 @@ def _cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_curves(args: argparse.Namespace) -> int:
+    from bipedenv.training import plot_learning_curves
+
+    groups: dict[str, list[str]] = {}
+    for item in args.runs:
+        label, sep, folder = item.partition("=")
+        if not sep:
+            raise ValueError(f"--runs takes LABEL=RUN_DIR items, got {item!r}")
+        groups.setdefault(label, []).append(folder)
+    path = plot_learning_curves(groups, args.out, reference=args.reference)
+    print(f"wrote {path}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     import bipedenv
     from bipedenv.bench import FAMILIES, PUSHES_NS, SEEDS
@@ -394,6 +408,14 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--checkpoint-freq", type=int, default=50_000, help="steps between saves")
     tr.add_argument("--no-progress", action="store_true", help="no progress bar")
     tr.set_defaults(func=_cmd_train)
+
+    cu = sub.add_parser("curves", help="plot learning curves (evaluations.csv) of train runs")
+    cu.add_argument("--runs", nargs="+", required=True, metavar="LABEL=RUN_DIR",
+                    help="run folders by label; runs with the same label are averaged")
+    cu.add_argument("--out", type=Path, default=Path("out/learning_curves.png"), help="figure")
+    cu.add_argument("--reference", type=float, default=None,
+                    help="the reference controller's success rate, drawn as a line")
+    cu.set_defaults(func=_cmd_curves)
     return parser
 
 

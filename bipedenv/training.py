@@ -357,3 +357,40 @@ def learning_curve(out: str | Path) -> dict[str, np.ndarray]:
         rows = list(csv.DictReader(fh))
     keys = ("timesteps", "success_rate", "distance_mean", "speed_mean", "return_mean")
     return {k: np.array([float(r[k]) for r in rows]) for k in keys}
+
+
+def plot_learning_curves(groups: Mapping[str, Sequence[str | Path]], path: str | Path,
+                         reference: float | None = None) -> Path:
+    """Success rate and distance against training steps, mean and min-max band over the runs
+    of each group (label -> run folders); ``reference``: the reference's success, a line."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if not groups:
+        raise ValueError("no runs to plot")
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 3.8))
+    for label, runs in groups.items():
+        curves = [learning_curve(r) for r in runs]
+        n = min(len(c["timesteps"]) for c in curves)
+        steps = curves[0]["timesteps"][:n]
+        for ax, key in ((ax1, "success_rate"), (ax2, "distance_mean")):
+            values = np.array([c[key][:n] for c in curves])
+            line, = ax.plot(steps, values.mean(axis=0), label=f"{label} ({len(runs)} seeds)")
+            ax.fill_between(steps, values.min(axis=0), values.max(axis=0), alpha=0.2,
+                            color=line.get_color())
+    if reference is not None:
+        ax1.axhline(reference, color="k", ls="--", lw=1, label="reference controller")
+    ax1.set_ylabel("evaluation success rate")
+    ax1.set_ylim(-0.05, 1.05)
+    ax2.set_ylabel("evaluation distance (m)")
+    for ax in (ax1, ax2):
+        ax.set_xlabel("training steps")
+    ax1.legend(fontsize=8)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -16,6 +16,7 @@ COMMANDS = {
     "video": "--fps",
     "bench": "--ray-address",
     "train": "--algo",
+    "curves": "--runs",
 }
 
 
