@@ -20,12 +20,14 @@ from bipedenv.controllers.seven_link import (
 
 from bipedenv.models import build_model
 from bipedenv.physics import BipedPhysics
+from bipedenv.terrain import Terrain, thesis_terrain
 
 SEED = 3
 WALK_SECONDS = 5.0
 # Nominal gait: ~0.8 m/s; 3 m in 5 s leaves room for the first-step transient.
 MIN_DISTANCE = 3.0
 MIN_STEPS = 10
+SETTLE_SECONDS = 2.0  # the targets' trunk band and speed are judged after this
 
 
 @dataclass
@@ -43,20 +45,23 @@ class Walk:
     stance_sides: set[str | None] = field(default_factory=set)
     double_support_steps: int = 0
     steps: int = 0
+    late_speed: float = float("nan")  # hip speed after SETTLE_SECONDS (m/s)
 
 
-@pytest.fixture(scope="module")
-def walk() -> Walk:
-    biped = build_model("seven_link")
+def simulate(terrain: Terrain | None, seed: int, seconds: float) -> Walk:
+    """Walk from ``set_initial_state`` with ``seed``; stops at a fall (a non-foot geom on the
+    ground or the hip below half its starting height)."""
+    biped = build_model("seven_link", terrain)
     model = biped.model
     data = mujoco.MjData(model)
-    set_initial_state(model, data, np.random.default_rng(SEED))
+    set_initial_state(model, data, np.random.default_rng(seed))
     controller = SevenLinkController(model)
     physics = BipedPhysics(biped, data)
     out = Walk(model=model)
     x0 = float(physics.hip_position()[0])
     hip0 = physics.trunk_height()
-    for _ in range(int(WALK_SECONDS / model.opt.timestep)):
+    x_late = None
+    for _ in range(int(round(seconds / model.opt.timestep))):
         mujoco.mj_step1(model, data)
         ctrl = controller(model, data)
         data.ctrl[:] = ctrl
@@ -72,21 +77,42 @@ def walk() -> Walk:
             out.lengths.append(log.length)
             if log.mode in ("loading", "stance", "push_off"):
                 out.stance_fz.append(log.force_z)
-        if data.time > 2.0:
+        if data.time > SETTLE_SECONDS:
             out.pitch_late.append(physics.pitch)
+            if x_late is None:
+                x_late = (data.time, float(physics.hip_position()[0]))
         bad = physics.non_foot_ground_contact()
         if bad is not None or physics.trunk_height() < 0.5 * hip0:
             out.fell = bad or "hip low"
             break
-    out.distance = float(physics.hip_position()[0]) - x0
+    x_end = float(physics.hip_position()[0])
+    out.distance = x_end - x0
+    if x_late is not None and data.time > x_late[0]:
+        out.late_speed = (x_end - x_late[1]) / (data.time - x_late[0])
     out.steps = controller.state.steps
     return out
+
+
+@pytest.fixture(scope="module")
+def walk() -> Walk:
+    return simulate(None, SEED, WALK_SECONDS)
 
 
 def test_walks_five_seconds_on_flat_ground(walk: Walk) -> None:
     assert walk.fell is None
     assert walk.distance > MIN_DISTANCE
     assert walk.steps >= MIN_STEPS
+    assert 0.6 < walk.late_speed < 0.9  # target band around the thesis's ~0.75 m/s
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("terrain", [None, thesis_terrain("seven_link")], ids=["flat", "thesis"])
+@pytest.mark.parametrize("seed", [0, 11])
+def test_walks_thirty_seconds(terrain: Terrain | None, seed: int) -> None:
+    result = simulate(terrain, seed, 30.0)
+    assert result.fell is None
+    assert 0.6 < result.late_speed < 0.9
+    assert np.all(np.abs(np.array(result.pitch_late)) < 0.2)
 
 
 def test_torques_within_actuator_limits(walk: Walk) -> None:
