@@ -47,6 +47,7 @@ from bipedenv.controllers.btslip_control import (  # noqa: E402
     FLGains,
     GaitReference,
     design_dlqr,
+    linearise_closed_loop,
     linearise_gait,
 )
 
@@ -168,9 +169,11 @@ def push_section(gait: PeriodicGait, quick: bool) -> tuple[dict, dict[str, SimRe
     J_S, J_d = linearise_gait(gait)
     w = DLQRWeights()
     K, _ = design_dlqr(J_S, J_d, w.Q, w.R)
-    rho_open = float(np.max(np.abs(np.linalg.eigvals(J_S))))
-    rho_closed = float(np.max(np.abs(np.linalg.eigvals(J_S - J_d @ K))))
+    rho = lambda A: float(np.max(np.abs(np.linalg.eigvals(A))))  # noqa: E731
     ref = GaitReference(gait)
+    # the FL changes the return map the DLQR acts on: linearise that map too
+    J_S_fl, J_d_fl = linearise_closed_loop(gait, ref, FL_GAINS)
+    K_fl, _ = design_dlqr(J_S_fl, J_d_fl, w.Q, w.R)
     X0 = vlo_to_state(gait.S, p)
 
     def make(name: str):  # noqa: ANN202
@@ -178,22 +181,28 @@ def push_section(gait: PeriodicGait, quick: bool) -> tuple[dict, dict[str, SimRe
             return VPPController(p, gait.vpp)
         return CombinedController(
             gait,
-            K,
+            K_fl if name == "combined_fl_map" else K,
             ref,
             fl=FL_GAINS,
             weights=w,
-            use_dlqr=name in ("combined", "dlqr_only"),
-            use_fl=name in ("combined", "fl_only"),
+            use_dlqr=name != "fl_only",
+            use_fl=name != "dlqr_only",
         )
 
-    names = ("vpp", "combined", "dlqr_only", "fl_only")
+    names = ("vpp", "combined", "combined_fl_map", "dlqr_only", "fl_only")
     results: dict[str, SimResult] = {}
     out: dict = {
         "J_S": J_S.tolist(),
         "J_delta": J_d.tolist(),
         "K": K.tolist(),
-        "spectral_radius_open": rho_open,
-        "spectral_radius_closed": rho_closed,
+        "spectral_radius_open": rho(J_S),
+        "spectral_radius_closed": rho(J_S - J_d @ K),
+        "J_S_fl": J_S_fl.tolist(),
+        "J_delta_fl": J_d_fl.tolist(),
+        "K_fl_map": K_fl.tolist(),
+        "spectral_radius_fl_map_open": rho(J_S_fl),
+        "spectral_radius_fl_map_with_K": rho(J_S_fl - J_d_fl @ K),
+        "spectral_radius_fl_map_with_K_fl_map": rho(J_S_fl - J_d_fl @ K_fl),
         "dlqr_weights": asdict(w),
         "fl_gains": asdict(FL_GAINS),
         "runs": {},
@@ -226,7 +235,7 @@ def push_section(gait: PeriodicGait, quick: bool) -> tuple[dict, dict[str, SimRe
     # how much the result depends on where in the step the pushes land
     offsets = np.arange(0.0, 0.41, 0.05) if not quick else np.array([0.2])
     sweep = {}
-    for name in ("vpp", "combined"):
+    for name in ("vpp", "combined", "combined_fl_map"):
         runs_ = [
             run(
                 p,
@@ -243,6 +252,7 @@ def push_section(gait: PeriodicGait, quick: bool) -> tuple[dict, dict[str, SimRe
         sweep[name] = _sweep_entry("offsets_s", offsets.tolist(), runs_)
     out["push_phase_sweep"] = sweep
     out["_K"] = K
+    out["_K_fl"] = K_fl
     out["_ref"] = ref
     return out, results
 
@@ -306,7 +316,12 @@ def fdc_section(gait: PeriodicGait, quick: bool) -> tuple[dict, dict[str, SimRes
 
 
 def basin_section(
-    gait: PeriodicGait, K: np.ndarray, ref: GaitReference, n: int, seed: int = 0
+    gait: PeriodicGait,
+    K: np.ndarray,
+    K_fl: np.ndarray,
+    ref: GaitReference,
+    n: int,
+    seed: int = 0,
 ) -> dict:
     """Share of perturbed VLO states from which each controller completes 20 steps."""
     rng = np.random.default_rng(seed)
@@ -315,6 +330,7 @@ def basin_section(
     makers = {
         "vpp": lambda: (p, VPPController(p, gait.vpp)),
         "combined": lambda: (p, CombinedController(gait, K, ref, fl=FL_GAINS)),
+        "combined_fl_map": lambda: (p, CombinedController(gait, K_fl, ref, fl=FL_GAINS)),
         "fdc": lambda: (pf, FDCController(pf, FDCParams())),
     }
     out: dict = {
@@ -454,10 +470,11 @@ def make_figures(
     save(fig, "stability_scan.png")
 
     # pushes: phase portraits
-    fig, axs = plt.subplots(2, 2, figsize=(9, 7))
+    fig, axs = plt.subplots(3, 2, figsize=(9, 10))
     marks = [ps.t0 for ps in VPP_PUSHES]
     _phase(axs[0, 0], axs[0, 1], push_res["vpp"], marks, "VPP")
-    _phase(axs[1, 0], axs[1, 1], push_res["combined"], marks, "combined")
+    _phase(axs[1, 0], axs[1, 1], push_res["combined"], marks, "combined (thesis K)")
+    _phase(axs[2, 0], axs[2, 1], push_res["combined_fl_map"], marks, "combined (K on FL map)")
     save(fig, "push_phase_portraits.png")
 
     # VLO error per stride
@@ -524,13 +541,20 @@ def make_figures(
     save(fig, "fdc_phase_portraits.png")
 
     # basin
-    fig, ax = plt.subplots(figsize=(5, 3.5))
+    fig, ax = plt.subplots(figsize=(6.5, 3.8))
     names = list(basin["share"])
+    xs = np.arange(len(names))
+    ax.bar(xs - 0.2, [100 * basin["share"][k] for k in names], 0.4, label="20 steps")
     ax.bar(
-        names, [100 * basin["share"][k] for k in names], color=["tab:gray", "tab:blue", "tab:green"]
+        xs + 0.2,
+        [100 * basin["share_without_flight"][k] for k in names],
+        0.4,
+        label="20 steps, no flight in steps 10-20",
     )
+    ax.set_xticks(xs, names, fontsize=8)
+    ax.legend(fontsize=7)
     ax.set(
-        ylabel="% of perturbed VLO states walking 20 steps",
+        ylabel="% of perturbed VLO states",
         title=f"Basin sample (n={basin['n']}, seed {basin['seed']})",
         ylim=(0, 100),
     )
@@ -571,7 +595,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     scan = stability_scan(ks, vs, vpp)
     push, push_res = push_section(gait, args.quick)
     fdc, fdc_res = fdc_section(gait, args.quick)
-    basin = basin_section(gait, push["_K"], push["_ref"], n_basin)
+    basin = basin_section(gait, push["_K"], push["_K_fl"], push["_ref"], n_basin)
     figures = make_figures(args.out, gait, gait_out, scan, push, push_res, fdc_res, basin)
 
     result = {
@@ -580,6 +604,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         "dlqr": {
             k: push[k]
             for k in (
+                "K_fl_map",
+                "spectral_radius_fl_map_open",
+                "spectral_radius_fl_map_with_K",
+                "spectral_radius_fl_map_with_K_fl_map",
                 "K",
                 "spectral_radius_open",
                 "spectral_radius_closed",
@@ -643,8 +671,14 @@ def print_table(r: dict) -> None:
         )
     d = r["dlqr"]
     print(
-        f"  DLQR: spectral radius J_S {d['spectral_radius_open']:.4f} -> "
-        f"J_S - J_delta K {d['spectral_radius_closed']:.4f}"
+        f"  DLQR (thesis design, on the plain VPP map): spectral radius J_S "
+        f"{d['spectral_radius_open']:.4f} -> J_S - J_delta K {d['spectral_radius_closed']:.4f}"
+    )
+    print(
+        f"  return map with the FL stiffness active: spectral radius "
+        f"{d['spectral_radius_fl_map_open']:.4f}; with the thesis K "
+        f"{d['spectral_radius_fl_map_with_K']:.4f}; with K designed on this map "
+        f"{d['spectral_radius_fl_map_with_K_fl_map']:.4f} ('combined_fl_map')"
     )
     print("  push (-100, 300) N, 0.2 s at t = 5 s and 10 s, 20 s run:")
     for name, run_ in r["push"]["runs"].items():

@@ -42,6 +42,8 @@ __all__ = [
     "GaitReference",
     "design_dlqr",
     "linearise_gait",
+    "closed_loop_map",
+    "linearise_closed_loop",
     "CombinedController",
 ]
 
@@ -114,6 +116,66 @@ def linearise_gait(
     ctrl = VPPController(gait.params, gait.vpp)
     J_S = return_map_jacobian(gait.S, gait.params, ctrl, h=h, rtol=rtol, atol=0.1 * rtol)
     J_d = parameter_jacobian(gait.S, gait.params, gait.vpp, h=h, rtol=rtol, atol=0.1 * rtol)
+    return J_S, J_d
+
+
+def closed_loop_map(
+    gait: PeriodicGait,
+    reference: GaitReference,
+    fl: FLGains,
+    S: Sequence[float],
+    delta: Sequence[float],
+    *,
+    rtol: float = 1e-10,
+    atol: float = 1e-12,
+) -> np.ndarray:
+    """VLO return map with the feedback-linearised stiffness active and ``delta`` held fixed."""
+    ctrl = CombinedController(gait, np.zeros((2, 5)), reference, fl=fl, use_dlqr=False)
+    ctrl.r_vpp, ctrl.gamma = float(delta[0]), float(delta[1])
+    X0 = vlo_to_state(S, gait.params)
+    ctrl.on_vlo(X0)  # phase the reference at this VLO
+    res = simulate(
+        gait.params,
+        ctrl,
+        X0,
+        [(0, 0.0, 0.0)],
+        t_end=5.0,
+        stop="vlo",
+        rtol=rtol,
+        atol=atol,
+        record=False,
+    )
+    if res.reason != "stop":
+        raise RuntimeError(f"closed-loop step from S={list(S)} did not reach a VLO: {res.reason}")
+    return state_to_vlo(res.X_end)
+
+
+def linearise_closed_loop(
+    gait: PeriodicGait, reference: GaitReference, fl: FLGains, h: float = 1e-5
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(J_S, J_delta)`` of the return map *with* the FL stiffness control (central differences).
+
+    The thesis designs the DLQR on the plain VPP map; but the FL changes the map the DLQR acts
+    on, so this is the consistent linearisation for the combined controller (docs/template.md).
+    """
+    S0 = np.asarray(gait.S, float)
+    d0 = np.array([gait.vpp.r_vpp, gait.vpp.gamma])
+    J_S = np.empty((5, 5))
+    J_d = np.empty((5, 2))
+    for j in range(5):
+        e = np.zeros(5)
+        e[j] = h
+        J_S[:, j] = (
+            closed_loop_map(gait, reference, fl, S0 + e, d0)
+            - closed_loop_map(gait, reference, fl, S0 - e, d0)
+        ) / (2 * h)
+    for j in range(2):
+        e = np.zeros(2)
+        e[j] = h
+        J_d[:, j] = (
+            closed_loop_map(gait, reference, fl, S0, d0 + e)
+            - closed_loop_map(gait, reference, fl, S0, d0 - e)
+        ) / (2 * h)
     return J_S, J_d
 
 

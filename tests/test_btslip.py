@@ -379,3 +379,15 @@ def test_cli_rejects_bad_basin_size() -> None:
     main = _cli_main()
     with pytest.raises(ValueError, match="basin-n"):
         main(["--quick", "--basin-n", "0"])
+
+
+def test_dlqr_on_the_fl_closed_loop_map_stabilises_it(gait: PeriodicGait) -> None:
+    # the FL changes the return map; a DLQR designed on that map makes it contract
+    from bipedenv.controllers.btslip_control import FLGains, linearise_closed_loop
+
+    fl = FLGains(k1=40.0, k2=400.0, k3=20.0)
+    J_S, J_d = linearise_closed_loop(gait, GaitReference(gait), fl)
+    w = DLQRWeights()
+    K, _ = design_dlqr(J_S, J_d, w.Q, w.R)
+    rho_cl = np.max(np.abs(np.linalg.eigvals(J_S - J_d @ K)))
+    assert rho_cl < 0.5 < np.max(np.abs(np.linalg.eigvals(J_S)))
