@@ -217,6 +217,7 @@ class SevenLinkController:
         self.osc = OperationalSpaceMapping(model, act_dofs) if mapping == "osc" else None
         self._jac_c = np.zeros((3, model.nv))
         self.ctrl = np.zeros(model.nu)
+        self._data: mujoco.MjData | None = None
         self.state = SevenLinkState(legs={leg.side: leg.log for leg in self.legs})
         self.reset()
 
@@ -249,8 +250,21 @@ class SevenLinkController:
                     else max(p.rest_length, leg.leg.length + p.stance_preload))
 
     # --- per step ------------------------------------------------------------------------------
+    def _bind(self, data: mujoco.MjData) -> None:
+        """Keep flat views of ``data``'s arrays: MjData attribute access builds a new array
+        object each time (~0.5 us), and the buffers never move for the life of ``data``."""
+        self._data = data
+        self._qpos = data.qpos
+        self._qvel = data.qvel
+        self._sensors = data.sensordata
+        self._site_xpos = data.site_xpos.reshape(-1)
+        self._subtree_com = data.subtree_com.reshape(-1)
+        self._subtree_linvel = data.subtree_linvel.reshape(-1)
+
     def __call__(self, model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
         p = self.params
+        if data is not self._data:
+            self._bind(data)
         left, right = self.legs
         vl0 = left.leg
         vl1 = right.leg
@@ -259,41 +273,44 @@ class SevenLinkController:
         if not self._started:
             self._start()
         mujoco.mj_subtreeVel(model, data)
-        vel = data.subtree_linvel[self.trunk].tolist()
-        com = data.subtree_com[self.trunk].tolist()
-        vx, vz = vel[0], vel[2]
-        com_x, com_z = com[0], com[2]
-        hip_x = float(data.site_xpos[self.hip_site, 0])
-        pitch = float(data.qpos[self.pitch_qpos])
-        pitch_rate = float(data.qvel[self.pitch_dof])
-        sensors = data.sensordata
+        trunk3 = 3 * self.trunk
+        linvel = self._subtree_linvel
+        vx = linvel.item(trunk3)
+        vz = linvel.item(trunk3 + 2)
+        com = self._subtree_com
+        com_x = com.item(trunk3)
+        com_z = com.item(trunk3 + 2)
+        site_xpos = self._site_xpos
+        hip_x = site_xpos.item(3 * self.hip_site)
+        qpos = self._qpos
+        qvel = self._qvel
+        pitch = qpos.item(self.pitch_qpos)
+        pitch_rate = qvel.item(self.pitch_dof)
+        sensors = self._sensors
         thr = p.touch_threshold
-        site_xpos = data.site_xpos
         # Double support ends when the trailing spring (its own rest length) is unloaded.
         f0 = p.k * (left.rest - vl0.length) - p.k_d * vl0.length_rate
         f1 = p.k * (right.rest - vl1.length) - p.k_d * vl1.length_rate
         fsm = self.fsm
         fsm.update(
-            (float(sensors[left.heel_adr]) > thr, float(sensors[right.heel_adr]) > thr),
-            (float(sensors[left.toe_adr]) > thr, float(sensors[right.toe_adr]) > thr),
+            (sensors.item(left.heel_adr) > thr, sensors.item(right.heel_adr) > thr),
+            (sensors.item(left.toe_adr) > thr, sensors.item(right.toe_adr) > thr),
             (vl0.end_x > hip_x, vl1.end_x > hip_x),
-            (com_x > float(site_xpos[left.toe_site, 0]),
-             com_x > float(site_xpos[right.toe_site, 0])),
+            (com_x > site_xpos.item(3 * left.toe_site),
+             com_x > site_xpos.item(3 * right.toe_site)),
             (f0, f1),
         )
         alpha_d = vbla_touchdown_angle(vx, vz, p.mu, p.rest_length, self.gravity)
         beta_tilde = force_direction(pitch - p.trunk_angle, pitch_rate, p.c, p.d)
         k_a = p.k_a
         d_a = p.ankle_damping
-        qpos = data.qpos
-        qvel = data.qvel
         for leg, lfsm in zip(self.legs, fsm.legs, strict=True):
             vl = leg.leg
             log = leg.log
             phase = lfsm.phase
             beta = 0.0
-            q_a = float(qpos[leg.ankle_qpos])
-            qd_a = float(qvel[leg.ankle_dof])
+            q_a = qpos.item(leg.ankle_qpos)
+            qd_a = qvel.item(leg.ankle_dof)
             if lfsm.struck:
                 self._set_rest(leg)
             if phase in STANCE_PHASES:
@@ -320,8 +337,8 @@ class SevenLinkController:
                 tangential = tau_alpha / vl.length
                 ankle = -k_a * (q_a - p.swing_ankle) - d_a * qd_a
             fx, fz = polar_to_world(vl.angle, radial, tangential)
-            log.mode = phase.value
-            log.foot = lfsm.foot.value
+            log.mode = phase  # a StrEnum: equal to its name string, no .value lookup
+            log.foot = lfsm.foot
             log.heel = lfsm.heel.value
             log.toe = lfsm.toe.value
             log.contact = log.heel or log.toe
@@ -353,7 +370,7 @@ class SevenLinkController:
 
         st = self.state
         stance = fsm.stance_leg
-        st.time = float(data.time)
+        st.time = data.time
         st.stance = None if stance is None else SIDES[stance]
         st.double_support = Phase.TRAILING in fsm.phases
         st.steps = fsm.touchdowns
