@@ -250,6 +250,18 @@ class SevenLinkController:
                     else max(p.rest_length, leg.leg.length + p.stance_preload))
 
     # --- per step ------------------------------------------------------------------------------
+    _VIEWS = ("_data", "_qpos", "_qvel", "_sensors", "_site_xpos", "_subtree_com",
+              "_subtree_linvel")
+
+    def __getstate__(self) -> dict[str, object]:
+        # Copies and pickles must not carry (copies of) the MjData the views point into: the
+        # copy rebinds to whatever data it is called with.
+        state = self.__dict__.copy()
+        for name in self._VIEWS:
+            state.pop(name, None)
+        state["_data"] = None
+        return state
+
     def _bind(self, data: mujoco.MjData) -> None:
         """Keep flat views of ``data``'s arrays: MjData attribute access builds a new array
         object each time (~0.5 us), and the buffers never move for the life of ``data``."""

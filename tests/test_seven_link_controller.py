@@ -254,3 +254,34 @@ def test_bad_input_raises() -> None:
         InitialStateDistribution(speed=(0.9, 0.6))
     with pytest.raises(ValueError, match="rng"):
         set_initial_state(model, data, 3)  # type: ignore[arg-type]
+
+
+def test_copies_and_pickles_continue_identically() -> None:
+    """A deepcopy or pickle mid-walk carries the gait state but no MjData, and steps the same."""
+    import copy
+    import pickle
+
+    model = build_model("seven_link").model
+    data = mujoco.MjData(model)
+    set_initial_state(model, data, np.random.default_rng(1))
+    controller = SevenLinkController(model)
+    for _ in range(700):  # past the first touchdown
+        mujoco.mj_step1(model, data)
+        data.ctrl[:] = controller(model, data)
+        mujoco.mj_step2(model, data)
+    assert controller.state.steps >= 1
+    state = controller.__getstate__()
+    assert not any(isinstance(v, mujoco.MjData) for v in state.values())
+    clones = [copy.deepcopy(controller), pickle.loads(pickle.dumps(controller))]
+    runs = []
+    for c in [controller, *clones]:
+        d = copy.copy(data)
+        out = []
+        for _ in range(300):
+            mujoco.mj_step1(model, d)
+            out.append(c(model, d).copy())
+            d.ctrl[:] = out[-1]
+            mujoco.mj_step2(model, d)
+        runs.append(np.array(out))
+    np.testing.assert_array_equal(runs[0], runs[1])
+    np.testing.assert_array_equal(runs[0], runs[2])
