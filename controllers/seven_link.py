@@ -455,14 +455,14 @@ class InitialStateDistribution:
     the stance foot still (flat). ``rng=None`` takes each range's midpoint and no noise.
     """
 
-    speed: tuple[float, float] = (0.65, 0.85)  # m/s
-    psi_stance: tuple[float, float] = (-0.05, 0.05)  # rad
+    speed: tuple[float, float] = (0.55, 0.95)  # m/s
+    psi_stance: tuple[float, float] = (-0.08, 0.08)  # rad
     length_stance: tuple[float, float] = (0.52, 0.535)  # m
     psi_swing: tuple[float, float] = (-0.35, -0.2)  # rad
     length_swing: tuple[float, float] = (0.46, 0.5)  # m
-    pitch: tuple[float, float] = (-math.pi / 40 - 0.03, -math.pi / 40 + 0.03)  # rad
+    pitch: tuple[float, float] = (-math.pi / 40 - 0.05, -math.pi / 40 + 0.05)  # rad
     vz_std: float = 0.03  # m/s
-    pitch_rate_std: float = 0.1  # rad/s
+    pitch_rate_std: float = 0.2  # rad/s
     swing_rate_mean: float = 2.0  # swing hip rate, rad/s (swinging forward)
     swing_rate_std: float = 0.3  # rad/s, on the swing hip and knee
 
