@@ -82,6 +82,8 @@ class Cell:
         terrain, terrain_kwargs = self.terrain()
         kwargs: dict[str, Any] = {"robot": self.robot, "terrain": terrain,
                                   "terrain_kwargs": terrain_kwargs}
+        # explicit even without a push: it replaces any pushes a model was trained with
+        kwargs["pushes"] = []
         if self.push > 0:
             force = (-self.push / PUSH_DURATION, 0.0)
             kwargs["pushes"] = [{"time": self.push_time, "force": force,

@@ -303,7 +303,7 @@ def run_episode(env: gym.Env, policy: Policy, seed: int, *, min_speed: float = M
 
 def evaluate(
     policy: str | Policy,
-    env_id: str = DEFAULT_ENV_ID,
+    env_id: str | None = None,
     episodes: int = 10,
     seed: int = 0,
     env_kwargs: Mapping[str, Any] | None = None,
@@ -315,12 +315,15 @@ def evaluate(
     """Play ``episodes`` episodes (seeds ``seed .. seed + episodes - 1``, or ``seeds``).
 
     ``policy``: ``"reference"``, a model path, or a policy object. For a model path, the env
-    kwargs it was trained with come first and ``env_kwargs`` override them.
+    id (unless ``env_id`` is given) and env kwargs it was trained with come first and
+    ``env_kwargs`` override them. Without either, the env is :data:`DEFAULT_ENV_ID`.
     """
     kwargs: dict[str, Any] = {}
     if isinstance(policy, str):
-        _, trained = policy_env_kwargs(policy)
+        trained_id, trained = policy_env_kwargs(policy)
+        env_id = env_id or trained_id
         kwargs.update(trained)
+    env_id = env_id or DEFAULT_ENV_ID
     kwargs.update(env_kwargs or {})
     if seeds is not None:
         seed_list = [int(s) for s in seeds]

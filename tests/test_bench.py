@@ -45,7 +45,7 @@ def test_a_push_is_a_backward_trunk_force_of_the_given_impulse() -> None:
     assert kwargs["terrain"] == "steps" and kwargs["terrain_kwargs"] == {"height": 0.04}
     (push,) = kwargs["pushes"]
     assert push["force"][0] * push["duration"] == pytest.approx(-20.0)
-    assert "pushes" not in Cell("seven_link", "flat", 0.0, 0.0, "reference", (0,)).env_kwargs()
+    assert Cell("seven_link", "flat", 0.0, 0.0, "reference", (0,)).env_kwargs()["pushes"] == []
 
 
 def test_bad_grid_input_names_the_choices() -> None:

@@ -71,6 +71,11 @@ def test_train_then_eval_the_model(tmp_path: Path, capsys: pytest.CaptureFixture
     summary = record["summary"]
     assert summary["episodes"] == 2 and 0.0 <= summary["success_rate"] <= 1.0
     assert all(e["steps"] >= 1 for e in record["episodes"])
+    # the same model through the benchmark grid, on its own robot only
+    assert main(["bench", "--quick", "--no-reference", "--policy", str(out / "model.zip"),
+                 "--out", str(tmp_path / "bench")]) == 0
+    table = (tmp_path / "bench" / "results.md").read_text()
+    assert table.count("| seven_link |") == 4 and table.count("| run |") == 4
 
 
 def test_demo_and_video_write_their_files(tmp_path: Path,
