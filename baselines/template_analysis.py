@@ -85,12 +85,14 @@ def run(params: BTSLIPParams, ctrl, X0: np.ndarray, **kw) -> SimResult:  # noqa:
 
 
 def keeps_walking(res: SimResult, t_end: float) -> bool:
-    """No fall and still stepping at the end (>= 5 VLOs in the last 5 s: not hopping in place)."""
-    return (
-        (not res.fell)
-        and res.t_end >= t_end - 1e-9
-        and (sum(1 for e in res.vlo if e.t > t_end - 5.0) >= 5)
-    )
+    """No fall, and still stepping forward at the end: >= 5 VLOs in the last 5 s and a mean
+    speed between them of at least 0.3 m/s (hopping in place does not count as walking)."""
+    if res.fell or res.t_end < t_end - 1e-9:
+        return False
+    late = [e for e in res.vlo if e.t > t_end - 5.0]
+    if len(late) < 5:
+        return False
+    return (late[-1].X[0] - late[0].X[0]) / (late[-1].t - late[0].t) >= 0.3
 
 
 def walks_without_flight(res: SimResult, t_end: float) -> bool:
@@ -224,6 +226,7 @@ def push_section(gait: PeriodicGait, quick: bool) -> tuple[dict, dict[str, SimRe
             )
         out["runs"][name] = {
             "survived": keeps_walking(res, 20.0),
+            "no_fall": not res.fell,
             "walking_without_flight": walks_without_flight(res, 20.0),
             "n_flights": res.n_flights(),
             "t_end": res.t_end,
@@ -274,6 +277,7 @@ def fdc_section(gait: PeriodicGait, quick: bool) -> tuple[dict, dict[str, SimRes
         late = res.X[res.t > 15.0]
         out["runs"][name] = {
             "survived": keeps_walking(res, 20.0),
+            "no_fall": not res.fell,
             "walking_without_flight": walks_without_flight(res, 20.0),
             "n_flights": res.n_flights(),
             "t_end": res.t_end,
@@ -621,6 +625,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         "fdc": fdc,
         "fdc_push_survived": fdc["runs"]["push"]["survived"],
         "fdc_rough_survived": fdc["runs"]["rough"]["survived"],
+        "fdc_push_no_fall": fdc["runs"]["push"]["no_fall"],
+        "fdc_rough_no_fall": fdc["runs"]["rough"]["no_fall"],
         "basin": {
             k: basin[k] for k in ("n", "seed", "half_widths", "share", "share_without_flight")
         },
@@ -705,11 +711,12 @@ def print_table(r: dict) -> None:
     )
     for name, run_ in f["runs"].items():
         print(
-            f"    {name:6s} survived={run_['survived']!s:5s} "
+            f"    {name:6s} survived={run_['survived']!s:5s} no fall={run_['no_fall']!s:5s} "
             f"walking without flight={run_['walking_without_flight']!s:5s} "
             f"(flights {run_['n_flights']}) end {run_['t_end']:5.2f} s "
             f"pitch [{run_['pitch_range_deg'][0]:.2f}, {run_['pitch_range_deg'][1]:.2f}] deg, "
-            f"y [{run_['y_range'][0]:.3f}, {run_['y_range'][1]:.3f}] m"
+            f"y [{run_['y_range'][0]:.3f}, {run_['y_range'][1]:.3f}] m, "
+            f"mean speed 15-20 s {run_['speed_last_5s']:.3f} m/s"
         )
     rs, ps = f["rough_seed_sweep"], f["push_phase_sweep"]
     print(
