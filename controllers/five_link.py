@@ -62,12 +62,17 @@ class FiveLinkParams:
       (underdamped, 5-12 degrees of touchdown overshoot).
     * ``pitch_ref`` -0.09 rad: the thesis states no pitch reference for the 5-link, but its
       trunk band [-0.095, -0.085] rad is what this lean reproduces; with 0 it does not walk.
+    * ``mu`` 0.6 (thesis 0.5): with 0.5 the gait speeds up over bumps (to 1.3 m/s on the
+      3 cm patch) and trips; 0.6 walks slower (0.55 m/s on flat) with a double-peaked GRF.
+    * ``friction`` 0.5: the thesis's optional friction-cone region B is on (the unilateral
+      set alone lets a short stance leg ask for |F_t/F_r| = 1 and slip).
     * damping signs: the thesis's ``+k_d Ldot`` and ``+thetadot`` are made to damp.
 
     Additions the thesis does not have: double support (``trailing_timeout``), the swing-rule
     gap fix (``extend_lead``), the stance rest length engaged relative to the touchdown length
-    (``preload_max``, ``preload_min``, ``rest_ramp_time``), contact debouncing and the
-    feasible-set margin.
+    (``preload_max``, ``preload_min``, ``rest_ramp_time``), the scuff reflex and touchdowns of
+    an extended leg only (``scuff_fraction``, ``touchdown_extended_only``), swing clearance
+    above the stance foot (``swing_clearance``), contact debouncing and the feasible-set margin.
     """
 
     k: float = 7500.0  # virtual leg stiffness, N/m (thesis)
@@ -77,16 +82,18 @@ class FiveLinkParams:
     d: float = 1.0  # FDC pitch-rate gain, s (thesis)
     c_sw: float = 60.0  # swing angle gain, Nm/rad (thesis 10)
     d_sw: float = 6.0  # swing angle damping, Nm s/rad (thesis 1, sign as a damper)
-    mu: float = 0.5  # VBLA (thesis)
+    mu: float = 0.6  # VBLA (thesis 0.5)
     pitch_ref: float = -0.09  # trunk pitch target, rad (not in the thesis for the 5-link)
     retracted_fraction: float = 0.8  # L_d = 0.8 L0 while retracted (thesis)
-    scuff_fraction: float = 0.6  # L_d while the swing foot touches the ground behind the hip
+    scuff_fraction: float = 0.6  # L_d while the swing foot touches the ground retracted
+    touchdown_extended_only: bool = True  # a retracted swing foot's contact is a scuff
+    swing_clearance: float = 0.07  # retracted foot >= this above the stance foot, m (0: off)
     extend_angle: float = math.pi / 18  # extend once psi_sw > pi/18 (thesis) ...
     extend_lead: float = 0.1  # ... or once within this of the VBLA target, rad (gap fix)
     preload_max: float = 0.03  # stance rest length <= touchdown length + this, m
     preload_min: float = 0.005  # stance rest length >= touchdown length + this, m
     rest_ramp_time: float = 0.15  # a shortened rest length returns to L0 over this, s
-    friction: float | None = None  # estimated friction for the GRF cone (None: unilateral only)
+    friction: float | None = 0.5  # estimated friction for the GRF cone (None: unilateral only)
     beta_margin: float = 0.05  # keep beta this far inside the feasible set, rad
     touch_threshold: float = 2.0  # foot touch force that counts as contact, N
     debounce_steps: int = 3  # a contact change must persist this many control steps
@@ -95,6 +102,8 @@ class FiveLinkParams:
 
     def __post_init__(self) -> None:
         positive = ("k", "rest_length", "c_sw", "min_swing_time", "trailing_timeout")
+        if not (math.isfinite(self.swing_clearance) and self.swing_clearance >= 0):
+            raise ValueError(f"swing_clearance must be >= 0, got {self.swing_clearance!r}")
         non_negative = ("k_d", "c", "d", "d_sw", "extend_lead", "preload_max", "preload_min",
                         "rest_ramp_time", "beta_margin", "touch_threshold")
         for name in positive:
@@ -126,7 +135,7 @@ class _Leg:
     """Per-leg controller state (FSM mode, debounce counters, timers)."""
 
     __slots__ = ("side", "leg", "touch_adr", "mode", "contact", "count", "since",
-                 "extended", "rest", "td_time", "log", "act_ids", "lo", "hi")
+                 "extended", "scuffed", "rest", "td_time", "log", "act_ids", "lo", "hi")
 
     def __init__(self, side: str, leg: VirtualLeg, touch_adr: int, act_ids: list[int],
                  lo: list[float], hi: list[float]) -> None:
@@ -141,6 +150,7 @@ class _Leg:
         self.count = 0
         self.since = 0.0  # time the current mode began
         self.extended = False  # swing: past the retraction window
+        self.scuffed = False  # swing: the foot caught the ground before it was placed
         self.rest = 0.0  # stance rest length at the start of this support phase
         self.td_time = 0.0  # time this support phase began
         self.log = LegLog()
@@ -195,6 +205,8 @@ class FiveLinkController:
             leg.count = 0
             leg.since = 0.0
             leg.extended = False
+            leg.scuffed = False
+            leg.td_time = 0.0
             leg.rest = self.params.rest_length
         st = self.state
         st.time = 0.0
@@ -220,6 +232,8 @@ class FiveLinkController:
         pitch_rate = float(data.qvel[self.pitch_dof])
         alpha_d = vbla_touchdown_angle(vx, vz, p.mu, p.rest_length, self.gravity)
         self._transitions(t)
+        # hip height above the support foot: the swing foot's clearance reference
+        support_dz = max((leg.leg.dz for leg in self.legs if leg.mode != "swing"), default=0.0)
 
         for leg in self.legs:
             vl = leg.leg
@@ -242,14 +256,22 @@ class FiveLinkController:
                 if not leg.extended and psi > min(p.extend_angle,
                                                   alpha_d - HALF_PI - p.extend_lead):
                     leg.extended = True  # hysteresis: stay extended until touchdown
-                if leg.contact and psi <= 0.0:
-                    # a scuff: the foot caught the ground before passing under the hip; lift it
-                    target = p.scuff_fraction * p.rest_length
-                elif leg.extended:
+                if leg.contact and (psi <= 0.0 or (p.touchdown_extended_only
+                                                    and not leg.extended)):
+                    # a scuff: the foot caught the ground before it was placed; lift it and
+                    # keep it lifted until the leg extends for landing
+                    leg.scuffed = True
+                if leg.extended:
                     target = p.rest_length
+                elif leg.scuffed:
+                    target = p.scuff_fraction * p.rest_length
                 else:
                     target = retraction_five_link(psi, p.rest_length, p.retracted_fraction,
                                                   p.extend_angle)
+                    if p.swing_clearance > 0.0 and support_dz > 0.0:
+                        # keep the retracted foot clear of the ground level of the stance foot
+                        clear = (support_dz - p.swing_clearance) / max(math.cos(psi), 0.5)
+                        target = max(p.scuff_fraction * p.rest_length, min(target, clear))
                 radial = spring_damper(p.k, p.k_d, target, vl.length, vl.length_rate,
                                        unilateral=False)
                 tau_alpha = swing_angle_pd(alpha_d, vl.angle, vl.angle_rate, p.c_sw, p.d_sw)
@@ -324,6 +346,7 @@ class FiveLinkController:
         swing.mode = "swing"
         swing.since = t
         swing.extended = False
+        swing.scuffed = False
         self.state.stance = stance.side
         self._started = True
 
@@ -338,7 +361,8 @@ class FiveLinkController:
                     self._begin_swing(leg, t)
         for leg in self.legs:
             if (leg.mode == "swing" and leg.contact and t - leg.since >= p.min_swing_time
-                    and leg.leg.angle > HALF_PI):
+                    and leg.leg.angle > HALF_PI
+                    and (leg.extended or not p.touchdown_extended_only)):
                 other = self.legs[1] if leg is self.legs[0] else self.legs[0]
                 if other.mode == "stance":
                     if other.contact:
@@ -379,6 +403,7 @@ class FiveLinkController:
         leg.mode = "swing"
         leg.since = t
         leg.extended = False
+        leg.scuffed = False
 
 
 def _actuator_of(model: mujoco.MjModel, joint: str) -> int:
