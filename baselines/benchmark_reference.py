@@ -24,7 +24,8 @@ settles):
   its tolerance (0.01 rad, 0.1 rad/s, 0.05 m/s, 0.005 m, 0.03 rad); reported with its step count.
 * step period: mean steady touchdown interval.
 * torque ranges: p1-p99 of the steady actuator forces per joint kind (both legs pooled).
-* max |F_x/F_z|: steady, at the stance foot, over samples with F_z > 20 % of body weight.
+* max |F_x/F_z| (and its p99): steady, at the stance foot, over samples with F_z > 20 % of
+  body weight.
 * double-peak share: steady stance phases whose vertical GRF (15 ms moving average) has two
   peaks of prominence >= 5 % of body weight at least 30 % of the stance apart.
 * cost of transport: steady sum of |tau qdot| dt over joints / (m g distance).
@@ -134,6 +135,7 @@ class EpisodeResult:
     torque_ranges: dict[str, tuple[float, float]]
     trunk_pitch_range: tuple[float, float] | None
     max_friction_ratio: float | None
+    p99_friction_ratio: float | None
     double_peak_share: float | None
     cost_of_transport: float | None
     push_times: list[float] = field(default_factory=list)
@@ -369,7 +371,7 @@ def _metrics(robot: str, seed: int, success: bool, fall: str | None, tr: dict[st
     steady = t >= t_from
     td_times = np.array([td for td, _ in touchdowns])
     empty = EpisodeResult(robot, seed, success, duration, fall, steps, distance, None,
-                          settle_t, settle_idx, None, {}, None, None, None, None)
+                          settle_t, settle_idx, None, {}, None, None, None, None, None)
     if steady.sum() < 10:
         return empty
     hip_x = tr["hip"][steady, 0]
@@ -394,13 +396,14 @@ def _metrics(robot: str, seed: int, success: bool, fall: str | None, tr: dict[st
         ratios.append(np.abs(grf[rows, s, 0] / grf[rows, s, 1]))
     ratio_all = np.concatenate(ratios)
     max_ratio = float(ratio_all.max()) if ratio_all.size else None
+    p99_ratio = float(np.percentile(ratio_all, 99)) if ratio_all.size else None
     share = _double_peak_share(grf, dt, weight)
     power = np.abs(tr["tau"][steady] * tr["qd"][steady]).sum(axis=1)
     travelled = float(hip_x[-1] - hip_x[0])
     cot = float(power.sum() * dt / (weight * travelled)) if travelled > 0.05 else None
     return EpisodeResult(robot, seed, success, duration, fall, steps, distance, mean_speed,
                          settle_t, settle_idx, step_period, ranges, pitch_range, max_ratio,
-                         share, cot)
+                         p99_ratio, share, cot)
 
 
 def _double_peak_share(grf: np.ndarray, dt: float, weight: float) -> float | None:
@@ -648,6 +651,7 @@ def summarize(results: Sequence[EpisodeResult]) -> dict[str, Any]:
                                if pitches else None),
         "max_friction_ratio": max((r.max_friction_ratio for r in results
                                    if r.max_friction_ratio is not None), default=None),
+        "median_p99_friction_ratio": median("p99_friction_ratio"),
         "median_double_peak_share": median("double_peak_share"),
         "median_cost_of_transport": median("cost_of_transport"),
     }
@@ -656,7 +660,8 @@ def summarize(results: Sequence[EpisodeResult]) -> dict[str, Any]:
 def print_table(results: Sequence[EpisodeResult], summary: dict[str, Any]) -> None:
     kinds = sorted({k for r in results for k in r.torque_ranges})
     head = ["seed", "ok", "t", "steps", "dist", "speed", "settle_s", "settle_n", "period"]
-    head += [f"{k}_p1..p99" for k in kinds] + ["pitch_p1..p99", "max|Fx/Fz|", "2peak", "CoT"]
+    head += [f"{k}_p1..p99" for k in kinds]
+    head += ["pitch_p1..p99", "max|Fx/Fz|", "p99|Fx/Fz|", "2peak", "CoT"]
     print(" | ".join(head))
     for r in results:
         row = [str(r.seed), "yes" if r.success else "NO", _fmt(r.time, 1), str(r.steps),
@@ -667,7 +672,8 @@ def print_table(results: Sequence[EpisodeResult], summary: dict[str, Any]) -> No
             row.append(f"[{lo_hi[0]:.1f}, {lo_hi[1]:.1f}]" if lo_hi else "-")
         pr = r.trunk_pitch_range
         row.append(f"[{pr[0]:.3f}, {pr[1]:.3f}]" if pr else "-")
-        row += [_fmt(r.max_friction_ratio), _fmt(r.double_peak_share), _fmt(r.cost_of_transport)]
+        row += [_fmt(r.max_friction_ratio), _fmt(r.p99_friction_ratio),
+                _fmt(r.double_peak_share), _fmt(r.cost_of_transport)]
         if r.fall_reason:
             row.append(f"({r.fall_reason})")
         print(" | ".join(row))
@@ -676,7 +682,8 @@ def print_table(results: Sequence[EpisodeResult], summary: dict[str, Any]) -> No
           f"{_fmt(summary['median_settling_time'])} s "
           f"({_fmt(summary['median_settling_steps'], 0)} steps); period "
           f"{_fmt(summary['median_step_period'], 3)} s; max |Fx/Fz| "
-          f"{_fmt(summary['max_friction_ratio'])}; double-peak share "
+          f"{_fmt(summary['max_friction_ratio'])} (median p99 "
+          f"{_fmt(summary['median_p99_friction_ratio'])}); double-peak share "
           f"{_fmt(summary['median_double_peak_share'])}; CoT "
           f"{_fmt(summary['median_cost_of_transport'])}")
     for k, (lo, hi) in summary["median_torque_ranges"].items():
