@@ -327,7 +327,8 @@ def basin_section(
     n: int,
     seed: int = 0,
 ) -> dict:
-    """Share of perturbed VLO states from which each controller completes 20 steps."""
+    """Share of perturbed VLO states from which each controller completes 20 steps, moving
+    forward at >= 0.3 m/s over steps 10-20."""
     rng = np.random.default_rng(seed)
     dS = rng.uniform(-1.0, 1.0, size=(n, 5)) * np.asarray(BASIN_SCALE)
     p, pf = gait.params, BTSLIPParams(k=K_FDC)
@@ -357,8 +358,11 @@ def basin_section(
                 no_fl.append(False)
                 continue
             res = run(pp, ctrl, X0, t_end=30.0, stop="vlo", n_stop=20, record=False)
-            ok.append(res.reason == "stop")
-            t10 = res.vlo[9].t if len(res.vlo) >= 10 else math.inf
+            v = res.vlo
+            # 20 steps, and still moving forward over steps 10-20 (not hopping in place)
+            fwd = len(v) >= 20 and (v[19].X[0] - v[9].X[0]) / (v[19].t - v[9].t) >= 0.3
+            ok.append(res.reason == "stop" and fwd)
+            t10 = v[9].t if len(v) >= 10 else math.inf
             no_fl.append(ok[-1] and res.n_flights(after=t10) == 0)
         out["survived"][name] = ok
         out["share"][name] = float(np.mean(ok))
