@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import subprocess
 import sys
 
 import pytest
@@ -30,13 +31,20 @@ def run_leg(leg: LegFSM, heel: bool, toe: bool, steps: int, *, ahead: bool = Tru
     return phases
 
 
-def test_fsm_module_does_not_import_mujoco() -> None:
+def test_fsm_module_loads_without_mujoco_or_numpy() -> None:
+    """Loaded from its file alone (not through the bipedenv package, which imports MuJoCo), the
+    FSM pulls in neither mujoco nor numpy."""
     import bipedenv.controllers.fsm as fsm
 
-    source = open(fsm.__file__, encoding="utf-8").read()
-    assert "import mujoco" not in source and "import numpy" not in source
-    assert "mujoco" not in {name.split(".")[0] for name in vars(fsm)}
-    assert sys.modules["bipedenv.controllers.fsm"] is fsm
+    code = (
+        "import importlib.util, sys\n"
+        f"spec = importlib.util.spec_from_file_location('fsm_alone', {fsm.__file__!r})\n"
+        "mod = importlib.util.module_from_spec(spec)\n"
+        "sys.modules['fsm_alone'] = mod\n"
+        "spec.loader.exec_module(mod)\n"
+        "assert mod.GaitFSM and 'mujoco' not in sys.modules and 'numpy' not in sys.modules\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
 
 
 @pytest.mark.parametrize(("heel", "toe", "expected"), [
