@@ -92,12 +92,12 @@ def keeps_walking(res: SimResult, t_end: float) -> bool:
     late = [e for e in res.vlo if e.t > t_end - 5.0]
     if len(late) < 5:
         return False
-    return (late[-1].X[0] - late[0].X[0]) / (late[-1].t - late[0].t) >= 0.3
+    return bool((late[-1].X[0] - late[0].X[0]) / (late[-1].t - late[0].t) >= 0.3)
 
 
 def walks_without_flight(res: SimResult, t_end: float) -> bool:
     """``keeps_walking`` and no flight phase in the last 5 s (a walking, not a running gait)."""
-    return keeps_walking(res, t_end) and res.n_flights(after=t_end - 5.0) == 0
+    return bool(keeps_walking(res, t_end) and res.n_flights(after=t_end - 5.0) == 0)
 
 
 def _sweep_entry(key: str, values: list, runs_: list[SimResult]) -> dict:
@@ -360,7 +360,7 @@ def basin_section(
             res = run(pp, ctrl, X0, t_end=30.0, stop="vlo", n_stop=20, record=False)
             v = res.vlo
             # 20 steps, and still moving forward over steps 10-20 (not hopping in place)
-            fwd = len(v) >= 20 and (v[19].X[0] - v[9].X[0]) / (v[19].t - v[9].t) >= 0.3
+            fwd = len(v) >= 20 and bool((v[19].X[0] - v[9].X[0]) / (v[19].t - v[9].t) >= 0.3)
             ok.append(res.reason == "stop" and fwd)
             t10 = v[9].t if len(v) >= 10 else math.inf
             no_fl.append(ok[-1] and res.n_flights(after=t10) == 0)
