@@ -72,6 +72,10 @@ VPP_PUSHES = (Push(5.0, 0.2, -100.0, 300.0), Push(10.0, 0.2, -100.0, 300.0))
 FDC_PUSHES = (Push(1.0, 0.3, 30.0, 100.0, offset=-0.1), Push(5.0, 0.3, 30.0, 100.0, offset=-0.1))
 """The thesis applies them "to the right foot"; a massless leg passes that on at the hip, so
 they act at the hip (r_h = 0.1 m below the CoM) and also pitch the trunk."""
+ROUGH_H = 0.02
+"""Rough-ground amplitude [m] (thesis: h <= 2 cm)."""
+ROUGH_X_END_COMBINED = 18.0
+"""End of the rough patch for the combined-controller run [m] (~15 s, as in the thesis)."""
 BASIN_SCALE = (0.01, 0.05, 0.1, 0.1, 0.3)
 """Half-widths of the uniform box of VLO perturbations (y, phi, xdot, ydot, phidot)."""
 
@@ -238,7 +242,7 @@ def push_section(gait: PeriodicGait, quick: bool) -> tuple[dict, dict[str, SimRe
     # how much the result depends on where in the step the pushes land
     offsets = np.arange(0.0, 0.41, 0.05) if not quick else np.array([0.2])
     sweep = {}
-    for name in ("vpp", "combined", "combined_fl_map"):
+    for name in ("vpp", "combined", "combined_fl_map") if not quick else ("vpp", "combined"):
         runs_ = [
             run(
                 p,
@@ -254,6 +258,25 @@ def push_section(gait: PeriodicGait, quick: bool) -> tuple[dict, dict[str, SimRe
         ]
         sweep[name] = _sweep_entry("offsets_s", offsets.tolist(), runs_)
     out["push_phase_sweep"] = sweep
+    # thesis Fig. "height_change": the combined controller on rough ground (<= 2 cm) to ~15 s
+    seeds = [0, 1, 2, 3, 4] if not quick else [0]
+    rough: dict = {"h_max": ROUGH_H, "x_range": [1.0, ROUGH_X_END_COMBINED], "seeds": seeds}
+    for name in ("vpp", "combined", "combined_fl_map") if not quick else ("vpp", "combined"):
+        runs_ = [
+            run(
+                p,
+                make(name),
+                X0,
+                t_end=20.0,
+                max_step=0.01,
+                record=(sd == 0),
+                ground=RoughGround(h_max=ROUGH_H, x_start=1.0, x_end=ROUGH_X_END_COMBINED, seed=sd),
+            )
+            for sd in seeds
+        ]
+        results[f"rough_{name}"] = runs_[0]
+        rough[name] = _sweep_entry("seeds", seeds, runs_)
+    out["rough"] = rough
     out["_K"] = K
     out["_K_fl"] = K_fl
     out["_ref"] = ref
@@ -485,9 +508,21 @@ def make_figures(
     _phase(axs[2, 0], axs[2, 1], push_res["combined_fl_map"], marks, "combined (K on FL map)")
     save(fig, "push_phase_portraits.png")
 
+    # combined controller on rough ground (thesis Fig. "height_change")
+    fig, axs = plt.subplots(2, 2, figsize=(9, 7))
+    for row, name in enumerate(("rough_vpp", "rough_combined")):
+        res = push_res[name]
+        past = res.X[:, 0] >= ROUGH_X_END_COMBINED
+        t_off = float(res.t[np.argmax(past)]) if past.any() else 20.0
+        label = "VPP" if name == "rough_vpp" else "combined (thesis K)"
+        _phase(axs[row, 0], axs[row, 1], res, [t_off], f"{label}, rough 2 cm")
+    save(fig, "rough_combined_phase_portraits.png")
+
     # VLO error per stride
     fig, ax = plt.subplots(figsize=(6, 3.5))
     for name, res in push_res.items():
+        if name.startswith("rough_"):
+            continue
         e = vlo_errors(res, gait.S)
         if e:
             ax.semilogy(
@@ -623,9 +658,15 @@ def main(argv: Sequence[str] | None = None) -> int:
                 "fl_gains",
             )
         },
-        "push": {"runs": push["runs"], "push_phase_sweep": push["push_phase_sweep"]},
+        "push": {
+            "runs": push["runs"],
+            "push_phase_sweep": push["push_phase_sweep"],
+            "rough": push["rough"],
+        },
         "vpp_push_survived": push["runs"]["vpp"]["survived"],
         "combined_push_survived": push["runs"]["combined"]["survived"],
+        "combined_rough_survived": bool(push["rough"]["combined"]["survived"][0]),
+        "vpp_rough_survived": bool(push["rough"]["vpp"]["survived"][0]),
         "fdc": fdc,
         "fdc_push_survived": fdc["runs"]["push"]["survived"],
         "fdc_rough_survived": fdc["runs"]["rough"]["survived"],
@@ -708,6 +749,17 @@ def print_table(r: dict) -> None:
             f"offsets survived, {sum(sw['walking_without_flight'])} without flight at the end "
             f"(offsets {', '.join(f'{o:.2f}' for o in sw['offsets_s'])} s)"
         )
+    rough = r["push"]["rough"]
+    print(
+        f"  rough ground <= {100 * rough['h_max']:g} cm on x in {rough['x_range']} m, seeds "
+        f"{rough['seeds']}: "
+        + ", ".join(
+            f"{k} {sum(rough[k]['survived'])}/{len(rough[k]['survived'])}"
+            for k in ("vpp", "combined", "combined_fl_map")
+            if k in rough
+        )
+        + " keep walking 20 s"
+    )
     f = r["fdc"]
     print(
         f"  FDC + VBLA (k = {f['k'] / 1e3:g} kN/m, c = {f['params']['c']}, d = {f['params']['d']}, "
