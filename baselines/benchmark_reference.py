@@ -495,19 +495,19 @@ def write_figures(result: EpisodeResult, robot: str, out_dir: Path) -> list[Path
     written.append(_save(fig, out_dir / "phase_portraits.png"))
     plt.close(fig)
 
-    # GRF of the left foot over a steady stride (touchdown to next touchdown of that foot).
+    # GRF of the first side's foot over steady strides, from the controller's touchdowns of
+    # that foot to its next one (contact chatter would fake stride boundaries).
     fig, ax = plt.subplots(figsize=(6, 4))
     fz = tr["grf"][:, 0, 1]
     fx = tr["grf"][:, 0, 0]
-    loaded = fz > 1.0
-    onsets = np.flatnonzero(np.diff(loaded.astype(int)) == 1) + 1
-    onsets = onsets[t[onsets] >= settle]
-    if onsets.size >= 2:
-        a, b = onsets[-2], onsets[-1]
+    became = np.flatnonzero((tr["stance"][1:] == 0) & (tr["stance"][:-1] != 0)) + 1
+    became = became[t[became] >= settle]
+    for k, (a, b) in enumerate(zip(became[-4:-1], became[-3:], strict=False)):
         tt = t[a:b] - t[a]
-        ax.plot(tt, fz[a:b], label="vertical")
-        ax.plot(tt, fx[a:b], label="horizontal")
-        ax.set_xlabel("time from touchdown (s)")
+        ax.plot(tt, fz[a:b], color="C0", lw=0.8, label="vertical" if k == 0 else None)
+        ax.plot(tt, fx[a:b], color="C1", lw=0.8, label="horizontal" if k == 0 else None)
+    ax.axhline(0.0, color="0.6", lw=0.5)
+    ax.set_xlabel("time from touchdown (s)")
     ax.set_ylabel(f"{info.sides[0]} foot GRF (N)")
     ax.legend()
     ax.set_title(f"{robot}: ground reaction force over a steady stride")
