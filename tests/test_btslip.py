@@ -366,6 +366,7 @@ def test_cli_quick_json(tmp_path, capsys) -> None:  # noqa: ANN001
     assert np.sum(mags < 1 - 1e-5) == 4 and np.min(np.abs(mags - 1)) < 1e-5
     assert out["vpp_push_survived"] is False
     assert out["combined_push_survived"] is True
+    assert out["combined_rough_survived"] is True
     # FDC: no fall under the push (the gait it ends in is reported, see docs/template.md)
     assert out["fdc_push_no_fall"] is True
     assert isinstance(out["fdc_push_survived"], bool)
