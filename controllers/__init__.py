@@ -1,5 +1,5 @@
-"""Controllers for the bipedenv robots and the BTSLIP template (installed as ``bipedenv.controllers``).
+"""Controllers for the bipedenv robots and the BTSLIP template.
 
-Nothing in this package imports gymnasium: the controllers take a MuJoCo model and data (or, for
-the template, plain numpy state) and return torques.
+Installed as ``bipedenv.controllers``. Nothing in this package imports gymnasium: the controllers
+take a MuJoCo model and data (or, for the template, plain numpy state) and return torques.
 """
