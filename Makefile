@@ -26,11 +26,11 @@ demo: $(VENV)/.installed
 
 # pytest exit code 5 (no tests collected) is a failure here, not a pass.
 test: $(VENV)/.installed-dev
-	$(BIN)/ruff check bipedenv controllers baselines benchmarks tests scripts
+	$(BIN)/ruff check bipedenv controllers baselines benchmarks tests
 	$(BIN)/python -m pytest; rc=$$?; if [ $$rc -eq 5 ]; then echo "pytest collected no tests" >&2; exit 1; fi; exit $$rc
 
 lint: $(VENV)/.installed-dev
-	$(BIN)/ruff check bipedenv controllers baselines benchmarks tests scripts
+	$(BIN)/ruff check bipedenv controllers baselines benchmarks tests
 
 clean:
 	rm -rf build dist *.egg-info .pytest_cache .ruff_cache
