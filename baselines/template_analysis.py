@@ -17,6 +17,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import asdict
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -25,6 +26,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from bipedenv.controllers.btslip import (  # noqa: E402
     BTSLIPParams,
+    Controller,
     FDCController,
     FDCParams,
     PeriodicGait,
@@ -50,6 +52,7 @@ from bipedenv.controllers.btslip_control import (  # noqa: E402
     linearise_closed_loop,
     linearise_gait,
 )
+from matplotlib.figure import Figure  # noqa: E402
 
 THESIS_EIGENVALUES = [
     (0.9992, 0.0),
@@ -80,7 +83,7 @@ BASIN_SCALE = (0.01, 0.05, 0.1, 0.1, 0.3)
 """Half-widths of the uniform box of VLO perturbations (y, phi, xdot, ydot, phidot)."""
 
 
-def run(params: BTSLIPParams, ctrl, X0: np.ndarray, **kw) -> SimResult:  # noqa: ANN001
+def run(params: BTSLIPParams, ctrl: Controller, X0: np.ndarray, **kw: Any) -> SimResult:
     kw.setdefault("rtol", SIM_RTOL)
     kw.setdefault("atol", SIM_ATOL)
     kw.setdefault("method", "RK45")
@@ -182,7 +185,7 @@ def push_section(gait: PeriodicGait, quick: bool) -> tuple[dict, dict[str, SimRe
     K_fl, _ = design_dlqr(J_S_fl, J_d_fl, w.Q, w.R)
     X0 = vlo_to_state(gait.S, p)
 
-    def make(name: str):  # noqa: ANN202
+    def make(name: str) -> Controller:
         if name == "vpp":
             return VPPController(p, gait.vpp)
         return CombinedController(
@@ -428,7 +431,7 @@ def make_figures(
     out_dir.mkdir(parents=True, exist_ok=True)
     files = []
 
-    def save(fig, name: str) -> None:  # noqa: ANN001
+    def save(fig: Figure, name: str) -> None:
         fig.tight_layout()
         fig.savefig(out_dir / name, dpi=110)
         plt.close(fig)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import importlib.util
 import json
 import math
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +18,7 @@ from bipedenv.controllers.btslip import (
     PeriodicGait,
     Push,
     RoughGround,
+    SimResult,
     VPPController,
     VPPParams,
     energy,
@@ -140,7 +142,7 @@ def test_events_in_order_and_feet_fixed(gait: PeriodicGait) -> None:
     assert all(b > a + 0.3 for a, b in zip(xs, xs[1:], strict=False))
 
 
-def _set_start(res, n_set: int) -> float:  # noqa: ANN001
+def _set_start(res: SimResult, n_set: int) -> float:
     idx = np.flatnonzero(res.seg == n_set)
     return float(res.t[idx[0]]) if idx.size else math.inf
 
@@ -348,7 +350,7 @@ def test_bad_input_raises_value_error() -> None:
 # ------------------------------------------------------------------------------------- CLI
 
 
-def _cli_main():  # noqa: ANN202
+def _cli_main() -> Callable[[list[str]], int]:
     path = Path(__file__).resolve().parents[1] / "baselines" / "template_analysis.py"
     spec = importlib.util.spec_from_file_location("template_analysis", path)
     mod = importlib.util.module_from_spec(spec)
@@ -356,7 +358,7 @@ def _cli_main():  # noqa: ANN202
     return mod.main
 
 
-def test_cli_quick_json(tmp_path, capsys) -> None:  # noqa: ANN001
+def test_cli_quick_json(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     main = _cli_main()
     assert main(["--quick", "--json", "--out", str(tmp_path)]) == 0
     out = json.loads(capsys.readouterr().out)
