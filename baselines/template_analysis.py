@@ -340,6 +340,25 @@ def fdc_section(gait: PeriodicGait, quick: bool) -> tuple[dict, dict[str, SimRes
         )
         for dt in offsets
     ]
+    # which part of the push the gait cannot take: components and halved magnitudes
+    comps = [(30.0, 0.0), (0.0, 100.0), (0.0, 50.0), (15.0, 50.0)] if not quick else []
+    comp_out = []
+    for fx, fy in comps:
+        runs_ = [
+            run(
+                p,
+                FDCController(p, fdc),
+                X0,
+                t_end=20.0,
+                record=False,
+                pushes=[Push(ps.t0 + dt, ps.duration, fx, fy, ps.offset) for ps in FDC_PUSHES],
+            )
+            for dt in (0.0, 0.1, 0.2, 0.3)
+        ]
+        comp_out.append(
+            {"force": [fx, fy], **_sweep_entry("offsets_s", [0.0, 0.1, 0.2, 0.3], runs_)}
+        )
+    out["push_component_sweep"] = comp_out
     out["rough_seed_sweep"] = _sweep_entry("seeds", seeds, rough_runs)
     out["push_phase_sweep"] = _sweep_entry("offsets_s", offsets.tolist(), push_runs)
     return out, results
@@ -783,6 +802,11 @@ def print_table(r: dict) -> None:
         f"({sum(rs['walking_without_flight'])} without flight), push-phase offsets "
         f"{sum(ps['survived'])}/{len(ps['survived'])} ({sum(ps['walking_without_flight'])})"
     )
+    for c in f["push_component_sweep"]:
+        print(
+            f"    push {c['force']} N: {sum(c['survived'])}/{len(c['survived'])} offsets keep "
+            f"walking (offsets {c['offsets_s']} s)"
+        )
     b = r["basin"]
     print(
         f"  basin (n = {b['n']}, box half-widths {b['half_widths']}): "
