@@ -59,7 +59,7 @@ def test_train_then_eval_the_model(tmp_path: Path, capsys: pytest.CaptureFixture
     assert main(["train", "--algo", "ppo", "--mode", "residual", "--timesteps", "2048",
                  "--env-id", "BTSLIPWalker7Link-v0", "--seed", "0", "--out", str(out),
                  "--n-envs", "2", "--set", "n_steps=512", "--set", "batch_size=128",
-                 "--set", "n_epochs=2", "--eval-freq", "1024", "--eval-episodes", "1",
+                 "--set", "n_epochs=2", "--eval-freq", "2048", "--eval-episodes", "1",
                  "--eval-max-steps", "100", "--no-progress"]) == 0
     assert f"wrote {out}" in capsys.readouterr().out
     assert (out / "model.zip").is_file() and (out / "vecnormalize.pkl").is_file()
