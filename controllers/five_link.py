@@ -92,7 +92,7 @@ class FiveLinkParams:
     extend_lead: float = 0.1  # ... or once within this of the VBLA target, rad (gap fix)
     preload_max: float = 0.03  # stance rest length <= touchdown length + this, m
     preload_min: float = 0.005  # stance rest length >= touchdown length + this, m
-    rest_ramp_time: float = 0.15  # a shortened rest length returns to L0 over this, s
+    rest_ramp_time: float = 0.8  # a shortened rest length returns to L0 over this, s
     friction: float | None = 0.5  # estimated friction for the GRF cone (None: unilateral only)
     beta_margin: float = 0.05  # keep beta this far inside the feasible set, rad
     touch_threshold: float = 2.0  # foot touch force that counts as contact, N
