@@ -18,7 +18,7 @@ import json
 import multiprocessing
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -323,7 +323,3 @@ def write_outputs(results: Sequence[dict[str, Any]], out: str | Path) -> list[Pa
     md_path = out / "results.md"
     md_path.write_text(markdown_table(results))
     return [csv_path, json_path, md_path, *_heatmaps(results, out)]
-
-
-def cells_as_dicts(cells: Sequence[Cell]) -> list[dict[str, Any]]:
-    return [asdict(c) for c in cells]
