@@ -44,6 +44,7 @@ class BipedPhysics:
         self._foot_slot = np.full(model.ngeom, -1, dtype=int)
         self._foot_slot[self.foot_geom_ids] = np.arange(self.foot_geom_ids.size)
         self._force6 = np.zeros(6)
+        self._pyramidal = model.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL
         self.total_mass = float(model.body_subtreemass[self.trunk_id])
         self._hip_rest = model.body(info.trunk).pos.copy()
 
@@ -86,52 +87,58 @@ class BipedPhysics:
         return self.data.qvel[self.joint_dof].copy()
 
     # --- contacts ----------------------------------------------------------------------------
+    def _terrain_contacts(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Terrain contacts of the last collision pass: contact index, robot geom, sign (+1 when
+        the terrain is geom1). Vectorised over MuJoCo's contact arrays: one pass, no per-contact
+        Python objects."""
+        geom = self.data.contact.geom  # (ncon, 2)
+        t = self.terrain_geom
+        first = geom[:, 0] == t
+        idx = np.flatnonzero(first | (geom[:, 1] == t))
+        robot = np.where(first[idx], geom[idx, 1], geom[idx, 0])
+        sign = np.where(first[idx], 1.0, -1.0)
+        return idx, robot, sign
+
     def foot_forces(self) -> np.ndarray:
         """Ground reaction force (x, z) on each foot contact geom, shape (n_foot_geoms, 2)."""
         out = np.zeros((self.foot_geom_ids.size, 2))
-        data = self.data
-        for i in range(data.ncon):
-            con = data.contact[i]
-            g1, g2 = int(con.geom1), int(con.geom2)
-            if g1 == self.terrain_geom:
-                robot_geom, sign = g2, 1.0
-            elif g2 == self.terrain_geom:
-                robot_geom, sign = g1, -1.0
-            else:
-                continue
-            slot = self._foot_slot[robot_geom]
-            if slot < 0:
-                continue
-            mujoco.mj_contactForce(self.model, data, i, self._force6)
-            # contact frame rows: normal (geom1 -> geom2), tangent1, tangent2; the force acts on
-            # geom2 along +normal, so it is the GRF on the robot geom when the terrain is geom1.
-            world = con.frame.reshape(3, 3).T @ self._force6[:3]
-            out[slot, 0] += sign * world[0]
-            out[slot, 1] += sign * world[2]
+        idx, robot, sign = self._terrain_contacts()
+        foot = self._foot_slot[robot] >= 0
+        idx, slots, sign = idx[foot], self._foot_slot[robot[foot]], sign[foot]
+        if idx.size == 0:
+            return out
+        contact = self.data.contact
+        if self._pyramidal and np.all(contact.dim[idx] == 3):
+            # mj_contactForce's pyramid decoding, vectorised: the normal force is the sum of the
+            # four edge forces, each tangential one the difference of a pair times its friction.
+            adr = contact.efc_address[idx]
+            edges = self.data.efc_force[adr[:, None] + np.arange(4)]
+            mu = contact.friction[idx, :2]
+            local = np.column_stack([edges.sum(axis=1), (edges[:, 0] - edges[:, 1]) * mu[:, 0],
+                                     (edges[:, 2] - edges[:, 3]) * mu[:, 1]])
+        else:
+            local = np.empty((idx.size, 3))
+            for k, i in enumerate(idx):
+                mujoco.mj_contactForce(self.model, self.data, int(i), self._force6)
+                local[k] = self._force6[:3]
+        # Contact frame rows: normal (geom1 -> geom2), tangent1, tangent2; the force acts on
+        # geom2 along +normal, so it is the GRF on the robot geom when the terrain is geom1.
+        world = np.einsum("nij,ni->nj", contact.frame[idx].reshape(-1, 3, 3), local)
+        np.add.at(out, slots, sign[:, None] * world[:, [0, 2]])
         return out
 
     def foot_contacts(self) -> np.ndarray:
         """Whether each foot contact geom touches the terrain (bool, shape (n_foot_geoms,))."""
         flags = np.zeros(self.foot_geom_ids.size, dtype=bool)
-        data = self.data
-        for i in range(data.ncon):
-            con = data.contact[i]
-            g1, g2 = int(con.geom1), int(con.geom2)
-            other = g2 if g1 == self.terrain_geom else g1 if g2 == self.terrain_geom else -1
-            if other >= 0 and self._foot_slot[other] >= 0:
-                flags[self._foot_slot[other]] = True
+        slots = self._foot_slot[self._terrain_contacts()[1]]
+        flags[slots[slots >= 0]] = True
         return flags
 
     def non_foot_ground_contact(self) -> str | None:
         """Name of a non-foot robot geom touching the terrain, or None."""
-        data = self.data
-        for i in range(data.ncon):
-            con = data.contact[i]
-            g1, g2 = int(con.geom1), int(con.geom2)
-            other = g2 if g1 == self.terrain_geom else g1 if g2 == self.terrain_geom else -1
-            if other >= 0 and self._foot_slot[other] < 0:
-                return self.model.geom(other).name
-        return None
+        robot = self._terrain_contacts()[1]
+        others = robot[self._foot_slot[robot] < 0]
+        return self.model.geom(int(others[0])).name if others.size else None
 
     def max_penetration(self) -> float:
         """Deepest terrain penetration among current contacts (m, >= 0)."""
@@ -156,13 +163,12 @@ class BipedPhysics:
         return np.array([self.data.qvel[self.dof_x], self.data.qvel[self.dof_z]])
 
     def trunk_height(self) -> float:
-        """Hip height above the terrain directly under it (m)."""
-        p = self.data.site_xpos[self._hip_site]
-        return float(p[2]) - float(self.biped.height_at(float(p[0])))
+        """Hip height above the terrain directly under it (m), from qpos alone."""
+        return self.hip_z - float(self.biped.height_at(self.hip_x))
 
     def terrain_ahead(self, offsets: np.ndarray) -> np.ndarray:
         """Terrain height at ``hip_x + offsets`` relative to the terrain under the hip (m)."""
-        x = float(self.data.site_xpos[self._hip_site][0])
+        x = self.hip_x
         ground = np.asarray(self.biped.height_at(x + offsets), dtype=float)
         return ground - float(self.biped.height_at(x))
 

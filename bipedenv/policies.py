@@ -27,6 +27,9 @@ class ReferencePolicy:
         unwrapped = env.unwrapped
         if not isinstance(unwrapped, BipedEnv):
             raise ValueError(f"ReferencePolicy needs a bipedenv env, got {type(unwrapped)!r}")
+        if not unwrapped.reference_in_loop:
+            raise ValueError("ReferencePolicy needs the reference controller in the env's loop; "
+                             "make the env with reference_in_loop=True (the default)")
         self.env: BipedEnv = unwrapped
 
     def predict(

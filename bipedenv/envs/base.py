@@ -113,6 +113,7 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         exclude_x_position: bool = True,
         reference_params: Any = None,
         mapping: str = "jt",
+        reference_in_loop: bool = True,
     ) -> None:
         # First statement: locals() holds exactly the arguments, which EzPickle rebuilds from.
         utils.EzPickle.__init__(self, **{k: v for k, v in locals().items() if k != "self"})
@@ -133,6 +134,12 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         else:
             raise ValueError(
                 f"terrain must be a name or a bipedenv.terrain.Terrain, got {terrain!r}")
+        if not reference_in_loop and action_mode == "residual":
+            raise ValueError("reference_in_loop=False is only valid with action_mode='torque': "
+                             "the residual is added to the reference controller's torques")
+        # Torque mode without the reference: no FSM phases to observe, and the physics of a
+        # policy step runs as one mj_step call (benchmarks/throughput.py measures both).
+        self._reference_in_loop = bool(reference_in_loop)
         if not isinstance(frame_skip, int | np.integer) or frame_skip < 1:
             raise ValueError(f"frame_skip must be an int >= 1, got {frame_skip!r}")
         for name, value in (("speed_tolerance", speed_tolerance),
@@ -206,6 +213,7 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         self._obs_names, low, high = self._observation_layout()
         self._obs_low, self._obs_high = low, high
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
+        self._obs_buf = np.zeros(low.size)
         self._reference_ctrl = np.zeros(model.nu)
         self._applied = np.zeros((self.frame_skip, model.nu))
         self._push_force = np.zeros(2)
@@ -246,7 +254,9 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         rows += [(f"{j}_velocity", -_MAX_JOINT_SPEED, _MAX_JOINT_SPEED)
                  for j in info.actuated_joints]
         rows += [(f"{g}_contact", 0.0, 1.0) for g in info.foot_geoms]
-        rows += [(f"{s}_phase_{p}", 0.0, 1.0) for s in info.sides for p in self._phase_names]
+        if self._reference_in_loop:
+            rows += [(f"{s}_phase_{p}", 0.0, 1.0)
+                     for s in info.sides for p in self._phase_names]
         if self._action_mode == "residual":
             rows += [(f"{a}_reference_torque", -1.0, 1.0) for a in info.actuated_joints]
         rows += [(f"terrain_ahead_{i}", -_MAX_TERRAIN, _MAX_TERRAIN)
@@ -264,6 +274,11 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
     @property
     def action_mode(self) -> str:
         return self._action_mode
+
+    @property
+    def reference_in_loop(self) -> bool:
+        """Whether the reference controller runs at every physics step (always in residual mode)."""
+        return self._reference_in_loop
 
     @property
     def observation_names(self) -> tuple[str, ...]:
@@ -298,7 +313,8 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         mujoco.mj_forward(model, data)
         self._pushes.reset(rng)
         self._push_force[:] = 0.0
-        self._reference_ctrl = self._reference.reset(model, data)
+        if self._reference_in_loop:
+            self._reference_ctrl = self._reference.reset(model, data)
         self._warnings0 = self._warning_count()
         return self._get_obs()
 
@@ -310,13 +326,9 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         phys = self.physics
         x_before = phys.hip_x
         ctrl_cost, unstable = self._simulate(act)
-        if not unstable:
-            # Derived quantities (sites, contacts, CoM) at the new state for the observation.
-            # The touch sensors the controller reads keep their in-loop values, so the physics
-            # loop stays exactly the plain mj_step1 / controller / mj_step2 loop.
-            sensors = self.data.sensordata.copy()
-            mujoco.mj_forward(self.model, self.data)
-            self.data.sensordata[:] = sensors
+        # No mj_forward here: the observation reads qpos/qvel (current) and the contacts of the
+        # last physics step (as the controller and MuJoCo's sensors see them); a forward pass
+        # per policy step would cost more than half an mj_step for nothing the loop needs.
         fall = "sim_unstable" if unstable else self._fall_cause()
         terminated = bool(fall)
         x_velocity = 0.0 if unstable else rewards.forward_progress(x_before, phys.hip_x, self.dt)
@@ -366,22 +378,36 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         applied = self._applied  # the torques of each physics step, for the cost
         pushes = self._pushes.enabled
         t0 = float(data.time)
+        if not self._reference_in_loop and not pushes:
+            # Constant torques over the policy step: one C call for all physics steps.
+            data.ctrl[:] = np.minimum(np.maximum(offset, lo), hi)
+            mujoco.mj_step(model, data, nstep=self.frame_skip)
+            applied[:] = data.ctrl
+            return self._finish_simulate(t0)
         for k in range(self.frame_skip):
             if pushes:
                 self._apply_pushes()
             mujoco.mj_step1(model, data)
-            # The reference runs at every physics step in both modes: its FSM phase is observed.
-            ref = self._reference(model, data)
-            ctrl = np.minimum(np.maximum(ref + offset, lo), hi) if residual else offset
+            if self._reference_in_loop:
+                # The reference runs at every physics step in both modes: its FSM phase is
+                # observed, and in residual mode its torques are the base of the action.
+                ref = self._reference(model, data)
+                self._reference_ctrl = ref
+                ctrl = np.minimum(np.maximum(ref + offset, lo), hi) if residual else offset
+            else:
+                ctrl = offset
             data.ctrl[:] = ctrl
             mujoco.mj_step2(model, data)
-            self._reference_ctrl = ref
             applied[k] = ctrl
+        return self._finish_simulate(t0)
+
+    def _finish_simulate(self, t0: float) -> tuple[float, bool]:
+        data = self.data
         # MuJoCo's auto-reset on a blow-up also rewinds the clock.
         unstable = self._warning_count() > self._warnings0 or data.time < t0 or not (
             np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel))
         )
-        cost = rewards.quadratic_cost((applied - self._ctrl_center) / self._ctrl_scale)
+        cost = rewards.quadratic_cost((self._applied - self._ctrl_center) / self._ctrl_scale)
         return cost, bool(unstable)
 
     def _apply_pushes(self) -> None:
@@ -413,27 +439,40 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
 
     # --- observation and info ----------------------------------------------------------------
     def _get_obs(self) -> np.ndarray:
-        phys = self.physics
-        parts: list[Any] = []
+        # Written into one preallocated buffer in the documented order (no per-step concatenation
+        # of small arrays: this runs every policy step).
+        phys, data, buf = self.physics, self.data, self._obs_buf
+        i = 0
         if not self._exclude_x_position:
-            parts.append([phys.hip_x])
-        parts += [
-            [phys.trunk_height(), phys.pitch],
-            phys.hip_velocity(),
-            [phys.pitch_rate],
-            phys.joint_angles(),
-            phys.joint_velocities(),
-            phys.foot_contacts(),
-            self._phase_one_hot(),
-        ]
+            buf[0] = phys.hip_x
+            i = 1
+        buf[i] = phys.trunk_height()
+        buf[i + 1] = data.qpos[phys.qpos_pitch]
+        buf[i + 2] = data.qvel[phys.dof_x]
+        buf[i + 3] = data.qvel[phys.dof_z]
+        buf[i + 4] = data.qvel[phys.dof_pitch]
+        i += 5
+        nj = phys.joint_qpos.size
+        buf[i: i + nj] = data.qpos[phys.joint_qpos]
+        buf[i + nj: i + 2 * nj] = data.qvel[phys.joint_dof]
+        i += 2 * nj
+        nc = phys.foot_geom_ids.size
+        buf[i: i + nc] = phys.foot_contacts()
+        i += nc
+        if self._reference_in_loop:
+            n = len(self._phase_names) * len(self.biped.info.sides)
+            buf[i: i + n] = self._phase_one_hot()
+            i += n
         if self._action_mode == "residual":
-            parts.append(self.normalized_reference())
+            buf[i: i + self.model.nu] = self.normalized_reference()
+            i += self.model.nu
         if self._scan_offsets.size:
-            parts.append(phys.terrain_ahead(self._scan_offsets))
-        obs = np.concatenate([np.asarray(p, dtype=np.float64) for p in parts])
-        # An unstable step can leave non-finite values behind: keep the observation in its space.
-        obs = np.nan_to_num(obs, nan=0.0, posinf=np.inf, neginf=-np.inf)
-        return np.clip(obs, self._obs_low, self._obs_high).astype(np.float32)
+            buf[i:] = phys.terrain_ahead(self._scan_offsets)
+        if not np.isfinite(buf).all():
+            # An unstable step can leave non-finite values behind: keep the observation in its
+            # space.
+            np.nan_to_num(buf, copy=False, nan=0.0, posinf=np.inf, neginf=-np.inf)
+        return np.clip(buf, self._obs_low, self._obs_high).astype(np.float32)
 
     def _phase_one_hot(self) -> np.ndarray:
         phases = self._reference.phases()
@@ -452,7 +491,7 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
             "com_velocity": phys.com_velocity(),
             "grf": phys.leg_forces(),
             "foot_contacts": phys.foot_contacts(),
-            "phases": tuple(self._reference.phases()),
+            "phases": tuple(self._reference.phases()) if self._reference_in_loop else (),
             "reference_torques": self._reference_ctrl.copy(),
             "push_active": bool(np.any(self._push_force != 0.0)),
             "push_force": self._push_force.copy(),

@@ -18,7 +18,9 @@ class BTSLIPWalkerEnv(BipedEnv):
     placement; :class:`bipedenv.controllers.reference.ReferenceController`), which runs at every
     physics step in the order ``mj_step1``, controller, ``mj_step2`` in both action modes; in
     torque mode its torques are not applied, but its per-leg FSM phase is observed and its torques
-    are reported in ``info``.
+    are reported in ``info``. ``reference_in_loop=False`` (torque mode only) drops the reference
+    from the loop for speed: the policy step's physics then runs as one ``mj_step`` call, and the
+    ``{side}_phase_*`` observations and ``info["phases"]`` are absent.
 
     Physics runs at the model's 1 ms step (1 kHz); the policy acts every ``frame_skip`` physics
     steps, so it runs at ``1000 / frame_skip`` Hz (100 Hz for the default ``frame_skip = 10``;
@@ -66,7 +68,9 @@ class BTSLIPWalkerEnv(BipedEnv):
     | {joint}_reference_torque | reference controller torque / torque limit | - | residual |
     | terrain_ahead_{i} | terrain (i+1) x spacing ahead, minus under hip | m | terrain_scan_points |
 
-    The contact rows come per side, contact points in order (left heel, left toe, right heel,
+    The ``{side}_phase_*`` rows are absent with ``reference_in_loop=False``. The contact rows
+    and the contact forces in ``info`` are those of the last physics step. The contact rows come
+    per side, contact points in order (left heel, left toe, right heel,
     right toe); the phase rows per side, phases in the order listed. The x position is left out
     by default so a policy cannot key on where it is.
 
@@ -129,6 +133,8 @@ class BTSLIPWalkerEnv(BipedEnv):
     - ``terrain_scan_points`` [0], ``terrain_scan_spacing`` [0.1] m; ``exclude_x_position``
       [True].
     - ``reference_params`` [None: the robot's defaults], ``mapping`` ["jt"] or ``"osc"``.
+    - ``reference_in_loop`` [True]: run the reference controller at every physics step; False
+      is allowed in torque mode only (no FSM phases observed, no ``ReferencePolicy``).
 
     Unknown names (robot, action mode, terrain, terrain parameter, render mode, initial state)
     raise ``ValueError`` listing the valid choices.

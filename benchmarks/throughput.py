@@ -1,0 +1,247 @@
+"""Throughput of the bipedenv envs against raw MuJoCo and Gymnasium's Walker2d-v5.
+
+Everything is measured in one process and one run so the ratios compare like with like on a
+shared, noisy machine. Prints a table (or ``--json``).
+
+    python benchmarks/throughput.py [--seconds 2] [--json] [--skip-vector]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from collections.abc import Callable
+from typing import Any
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+from bipedenv.controllers.reference import ReferenceController, set_initial_state
+
+import bipedenv  # noqa: F401  (registers the envs)
+from bipedenv.models import ROBOTS
+
+
+def _rate(fn: Callable[[], None], seconds: float, batch: int = 100) -> float:
+    """Calls of ``fn`` per second, timed over at least ``seconds`` after a warm-up batch."""
+    for _ in range(batch):
+        fn()
+    n = 0
+    start = time.perf_counter()
+    while True:
+        for _ in range(batch):
+            fn()
+        n += batch
+        elapsed = time.perf_counter() - start
+        if elapsed >= seconds:
+            return n / elapsed
+
+
+def _env_rate(env: gym.Env, seconds: float, action: Callable[[], np.ndarray]) -> float:
+    env.reset(seed=0)
+
+    def step() -> None:
+        _, _, terminated, truncated, _ = env.step(action())
+        if terminated or truncated:
+            env.reset()
+
+    return _rate(step, seconds, batch=20)
+
+
+def _actions(shape: tuple[int, ...], rng: np.random.Generator,
+             random: bool) -> Callable[[], np.ndarray]:
+    """Small random torques (the action path is exercised; falls reset the env) or zeros (a
+    zero residual: the reference controller walking)."""
+    zeros = np.zeros(shape, dtype=np.float32)
+    if not random:
+        return lambda: zeros
+    return lambda: (0.05 * rng.uniform(-1, 1, shape)).astype(np.float32)
+
+
+def _raw_rate(model: mujoco.MjModel, robot: str, seconds: float) -> float:
+    """mj_step on the env's own compiled model, zero torque, from the walking start."""
+    data = mujoco.MjData(model)
+    set_initial_state(model, data, robot, np.random.default_rng(0))
+    start = data.qpos.copy(), data.qvel.copy()
+    count = [0]
+
+    def step() -> None:
+        mujoco.mj_step(model, data)
+        count[0] += 1
+        if count[0] % 500 == 0:  # stay near the walking state, where contacts are realistic
+            data.qpos[:], data.qvel[:] = start
+    return _rate(step, seconds, batch=500)
+
+
+def _controller_us(model: mujoco.MjModel, robot: str, seconds: float) -> float:
+    """Microseconds per reference-controller call, on states along its own walk."""
+    data = mujoco.MjData(model)
+    controller = ReferenceController(model, robot)
+    set_initial_state(model, data, robot, np.random.default_rng(0))
+    mujoco.mj_forward(model, data)
+    states = []
+    for _ in range(1000):
+        mujoco.mj_step1(model, data)
+        data.ctrl[:] = controller(model, data)
+        mujoco.mj_step2(model, data)
+        if _ % 10 == 0:
+            states.append((data.qpos.copy(), data.qvel.copy()))
+    i = [0]
+
+    def call() -> None:
+        qpos, qvel = states[i[0] % len(states)]
+        i[0] += 1
+        data.qpos[:] = qpos
+        data.qvel[:] = qvel
+        controller(model, data)
+
+    # The state writes are part of the loop; time them alone and subtract.
+    def writes() -> None:
+        qpos, qvel = states[i[0] % len(states)]
+        i[0] += 1
+        data.qpos[:] = qpos
+        data.qvel[:] = qvel
+
+    mujoco.mj_forward(model, data)
+    t_call = 1.0 / _rate(call, seconds)
+    t_write = 1.0 / _rate(writes, seconds / 4)
+    return (t_call - t_write) * 1e6
+
+
+def _vector_rates(env_id: str, kwargs: dict[str, Any], seconds: float) -> dict[str, float]:
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    out: dict[str, float] = {}
+    for n in (1, 2):
+        for name, make in (
+            ("SyncVectorEnv", lambda n=n: gym.make_vec(env_id, n, vectorization_mode="sync",
+                                                       **kwargs)),
+            ("AsyncVectorEnv", lambda n=n: gym.make_vec(env_id, n, vectorization_mode="async",
+                                                        **kwargs)),
+        ):
+            venv = make()
+            venv.reset(seed=0)
+            zeros = np.zeros(venv.action_space.shape, dtype=np.float32)
+            rate = _rate(lambda venv=venv, zeros=zeros: venv.step(zeros), seconds, batch=10)
+            out[f"{name} x{n}"] = rate * n
+            venv.close()
+        sb3 = make_vec_env(env_id, n_envs=n, vec_env_cls=SubprocVecEnv, env_kwargs=kwargs)
+        sb3.reset()
+        zeros = np.zeros((n, *sb3.action_space.shape), dtype=np.float32)
+        out[f"SubprocVecEnv x{n}"] = _rate(lambda sb3=sb3, zeros=zeros: sb3.step(zeros),
+                                            seconds, batch=10) * n
+        sb3.close()
+    return out
+
+
+def _rollout_rates(model: mujoco.MjModel, robot: str, seconds: float) -> dict[str, float]:
+    """mujoco.rollout: batched open-loop torque rollouts, physics steps per second."""
+    from mujoco import rollout
+
+    data = mujoco.MjData(model)
+    set_initial_state(model, data, robot, np.random.default_rng(0))
+    size = mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    state = np.empty(size)
+    mujoco.mj_getState(model, data, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    n_batch, horizon = 8, 500
+    initial = np.tile(state, (n_batch, 1))
+    rng = np.random.default_rng(0)
+    control = rng.uniform(-0.2, 0.2, (n_batch, horizon, model.nu)) * model.actuator_ctrlrange[:, 1]
+    out = {}
+    for threads in (1, 2):
+        datas = [mujoco.MjData(model) for _ in range(threads)]
+        with rollout.Rollout(nthread=threads) as r:
+            rate = _rate(lambda r=r, datas=datas: r.rollout(model, datas, initial, control),
+                         seconds, batch=1)
+        out[f"rollout {threads} thread{'s' if threads > 1 else ''}"] = rate * n_batch * horizon
+    return out
+
+
+def measure(seconds: float, vector: bool) -> dict[str, Any]:
+    results: dict[str, Any] = {"robots": {}, "frame_skip": None}
+    for robot in ROBOTS:
+        row: dict[str, Any] = {}
+        envs = {
+            "env torque": gym.make("BTSLIPWalker-v0", robot=robot, action_mode="torque"),
+            "env torque, reference_in_loop=False": gym.make(
+                "BTSLIPWalker-v0", robot=robot, action_mode="torque", reference_in_loop=False),
+            "env residual": gym.make("BTSLIPWalker-v0", robot=robot, action_mode="residual"),
+        }
+        first = envs["env torque"].unwrapped
+        frame_skip = first.frame_skip
+        results["frame_skip"] = frame_skip
+        model = first.model
+        raw = _raw_rate(model, robot, seconds)
+        row["raw mj_step"] = {"physics_steps_per_s": raw}
+        rng = np.random.default_rng(0)
+        for name, env in envs.items():
+            act = _actions(env.action_space.shape, rng, random=name.startswith("env torque"))
+            rate = _env_rate(env, seconds, act)
+            row[name] = {"env_steps_per_s": rate, "physics_steps_per_s": rate * frame_skip}
+            env.close()
+        us = _controller_us(model, robot, seconds)
+        row["controller alone"] = {"us_per_call": us, "calls_per_s": 1e6 / us}
+        mj_us = 1e6 / raw
+        row["controller alone"]["ratio_to_mj_step_cost"] = us / mj_us
+        for entry in row.values():
+            if "physics_steps_per_s" in entry:
+                entry["ratio_to_raw"] = entry["physics_steps_per_s"] / raw
+        row.update({k: {"physics_steps_per_s": v, "ratio_to_raw": v / raw}
+                    for k, v in _rollout_rates(model, robot, seconds).items()})
+        if vector:
+            for k, v in _vector_rates("BTSLIPWalker-v0", {"robot": robot, "action_mode":
+                                                          "residual"}, seconds).items():
+                row[k] = {"env_steps_per_s": v, "physics_steps_per_s": v * frame_skip,
+                          "ratio_to_raw": v * frame_skip / raw}
+        results["robots"][robot] = row
+    walker = gym.make("Walker2d-v5")
+    walker_fs = walker.unwrapped.frame_skip
+    wrate = _env_rate(walker, seconds, lambda: walker.action_space.sample())
+    wmodel = walker.unwrapped.model
+    wdata = mujoco.MjData(wmodel)
+    wraw = _rate(lambda: mujoco.mj_step(wmodel, wdata), seconds, batch=500)
+    results["walker2d_v5"] = {
+        "env_steps_per_s": wrate, "physics_steps_per_s": wrate * walker_fs,
+        "raw_physics_steps_per_s": wraw, "ratio_to_raw": wrate * walker_fs / wraw,
+    }
+    results["cpu_count"] = os.cpu_count()
+    return results
+
+
+def _table(results: dict[str, Any]) -> str:
+    lines = [f"frame_skip = {results['frame_skip']} (policy steps are frame_skip physics steps)",
+             "", "| robot | what | env steps/s | physics steps/s | ratio to raw | µs/call |",
+             "|---|---|---:|---:|---:|---:|"]
+    for robot, row in results["robots"].items():
+        for name, entry in row.items():
+            lines.append(
+                f"| {robot} | {name} | {entry.get('env_steps_per_s', float('nan')):,.0f} | "
+                f"{entry.get('physics_steps_per_s', float('nan')):,.0f} | "
+                f"{entry.get('ratio_to_raw', float('nan')):.2f} | "
+                f"{entry.get('us_per_call', float('nan')):.1f} |")
+    w = results["walker2d_v5"]
+    lines.append(f"| Walker2d-v5 | env (random actions) | {w['env_steps_per_s']:,.0f} | "
+                 f"{w['physics_steps_per_s']:,.0f} | {w['ratio_to_raw']:.2f} | nan |")
+    return "\n".join(lines).replace("nan", "–")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--seconds", type=float, default=2.0, help="timing window per entry")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--skip-vector", action="store_true", help="skip the vector-env rows")
+    args = parser.parse_args(argv)
+    if args.seconds <= 0:
+        parser.error(f"--seconds must be > 0, got {args.seconds}")
+    results = measure(args.seconds, vector=not args.skip_vector)
+    print(json.dumps(results, indent=2) if args.json else _table(results))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
