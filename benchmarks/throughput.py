@@ -3,7 +3,9 @@
 Everything is measured in one process and one run so the ratios compare like with like on a
 shared, noisy machine. Prints a table (or ``--json``).
 
-    python benchmarks/throughput.py [--seconds 2] [--json] [--skip-vector]
+    python benchmarks/throughput.py [--seconds 5] [--rounds 5] [--json] [--skip-vector]
+
+--seconds is the timing budget of each probe, split over the rounds.
 """
 
 from __future__ import annotations
@@ -161,84 +163,125 @@ def _rollout_rates(model: mujoco.MjModel, robot: str, seconds: float) -> dict[st
     return out
 
 
-def measure(seconds: float, vector: bool) -> dict[str, Any]:
-    results: dict[str, Any] = {"robots": {}, "frame_skip": None}
-    for robot in ROBOTS:
-        row: dict[str, Any] = {}
-        envs = {
-            "env torque": gym.make("BTSLIPWalker-v0", robot=robot, action_mode="torque"),
-            "env torque, reference_in_loop=False": gym.make(
-                "BTSLIPWalker-v0", robot=robot, action_mode="torque", reference_in_loop=False),
-            "env residual": gym.make("BTSLIPWalker-v0", robot=robot, action_mode="residual"),
-        }
-        first = envs["env torque"].unwrapped
-        frame_skip = first.frame_skip
-        results["frame_skip"] = frame_skip
-        model = first.model
-        raw = _raw_rate(model, robot, seconds)
-        row["raw mj_step"] = {"physics_steps_per_s": raw}
-        rng = np.random.default_rng(0)
+def _median_ratios(rates: dict[str, list[float]], raw: list[float]) -> dict[str, float]:
+    return {k: float(np.median(np.asarray(v) / np.asarray(raw))) for k, v in rates.items()}
+
+
+def _robot_rows(robot: str, seconds: float, rounds: int, vector: bool) -> dict[str, Any]:
+    """All rows of one robot. Every probe is timed once per round, rounds interleaved, so slow
+    drifts of the machine's load hit every probe alike; ratios are medians of per-round ratios."""
+    envs = {
+        "env torque": gym.make("BTSLIPWalker-v0", robot=robot, action_mode="torque"),
+        "env torque, reference_in_loop=False": gym.make(
+            "BTSLIPWalker-v0", robot=robot, action_mode="torque", reference_in_loop=False),
+        "env residual": gym.make("BTSLIPWalker-v0", robot=robot, action_mode="residual"),
+    }
+    first = envs["env torque"].unwrapped
+    frame_skip = first.frame_skip
+    model = first.model
+    rng = np.random.default_rng(0)
+    acts = {name: _actions(env.action_space.shape, rng, random=name.startswith("env torque"))
+            for name, env in envs.items()}
+    raw: list[float] = []
+    physics: dict[str, list[float]] = {name: [] for name in envs}
+    controller_us: list[float] = []
+    window = seconds / rounds
+    for _ in range(rounds):
+        raw.append(_raw_rate(model, robot, window))
         for name, env in envs.items():
-            act = _actions(env.action_space.shape, rng, random=name.startswith("env torque"))
-            rate = _env_rate(env, seconds, act)
-            row[name] = {"env_steps_per_s": rate, "physics_steps_per_s": rate * frame_skip}
-            env.close()
-        us = _controller_us(model, robot, seconds)
-        row["controller alone"] = {"us_per_call": us, "calls_per_s": 1e6 / us}
-        mj_us = 1e6 / raw
-        row["controller alone"]["ratio_to_mj_step_cost"] = us / mj_us
-        for entry in row.values():
-            if "physics_steps_per_s" in entry:
-                entry["ratio_to_raw"] = entry["physics_steps_per_s"] / raw
-        row.update({k: {"physics_steps_per_s": v, "ratio_to_raw": v / raw}
-                    for k, v in _rollout_rates(model, robot, seconds).items()})
-        if vector:
-            for k, v in _vector_rates("BTSLIPWalker-v0", {"robot": robot, "action_mode":
-                                                          "residual"}, seconds).items():
-                row[k] = {"env_steps_per_s": v, "physics_steps_per_s": v * frame_skip,
-                          "ratio_to_raw": v * frame_skip / raw}
+            physics[name].append(_env_rate(env, window, acts[name]) * frame_skip)
+        controller_us.append(_controller_us(model, robot, window))
+    for env in envs.values():
+        env.close()
+    raw_median = float(np.median(raw))
+    ratios = _median_ratios(physics, raw)
+    row: dict[str, Any] = {"raw mj_step": {"physics_steps_per_s": raw_median, "ratio_to_raw": 1.0}}
+    for name, rates in physics.items():
+        rate = float(np.median(rates))
+        row[name] = {"env_steps_per_s": rate / frame_skip, "physics_steps_per_s": rate,
+                     "ratio_to_raw": ratios[name]}
+    cost = np.asarray(controller_us) * 1e-6 * np.asarray(raw)  # in units of one mj_step
+    row["controller alone"] = {"us_per_call": float(np.median(controller_us)),
+                               "ratio_to_mj_step_cost": float(np.median(cost))}
+    for name, rate in _rollout_rates(model, robot, seconds / 2).items():
+        row[name] = {"physics_steps_per_s": rate, "ratio_to_raw": rate / raw_median}
+    if vector:
+        for name, rate in _vector_rates("BTSLIPWalker-v0", {"robot": robot,
+                                                            "action_mode": "residual"},
+                                        seconds / 2).items():
+            row[name] = {"env_steps_per_s": rate, "physics_steps_per_s": rate * frame_skip,
+                         "ratio_to_raw": rate * frame_skip / raw_median}
+        for kind in ("SyncVectorEnv", "AsyncVectorEnv", "SubprocVecEnv"):
+            row[f"{kind} x2 / x1"] = {
+                "ratio": row[f"{kind} x2"]["env_steps_per_s"]
+                / row[f"{kind} x1"]["env_steps_per_s"]}
+    row["_frame_skip"] = frame_skip
+    return row
+
+
+def measure(seconds: float, vector: bool, rounds: int = 5) -> dict[str, Any]:
+    results: dict[str, Any] = {"robots": {}, "rounds": rounds, "seconds_per_probe": seconds}
+    for robot in ROBOTS:
+        row = _robot_rows(robot, seconds, rounds, vector)
+        results["frame_skip"] = row.pop("_frame_skip")
         results["robots"][robot] = row
     walker = gym.make("Walker2d-v5")
     walker_fs = walker.unwrapped.frame_skip
-    wrate = _env_rate(walker, seconds, lambda: walker.action_space.sample())
     wmodel = walker.unwrapped.model
     wdata = mujoco.MjData(wmodel)
-    wraw = _rate(lambda: mujoco.mj_step(wmodel, wdata), seconds, batch=500)
+    env_rates, raw_rates = [], []
+    for _ in range(rounds):
+        env_rates.append(_env_rate(walker, seconds / rounds, walker.action_space.sample))
+        raw_rates.append(_rate(lambda: mujoco.mj_step(wmodel, wdata), seconds / rounds,
+                               batch=500))
     results["walker2d_v5"] = {
-        "env_steps_per_s": wrate, "physics_steps_per_s": wrate * walker_fs,
-        "raw_physics_steps_per_s": wraw, "ratio_to_raw": wrate * walker_fs / wraw,
+        "env_steps_per_s": float(np.median(env_rates)),
+        "physics_steps_per_s": float(np.median(env_rates)) * walker_fs,
+        "raw_physics_steps_per_s": float(np.median(raw_rates)),
+        "ratio_to_raw": float(np.median(np.asarray(env_rates) * walker_fs / raw_rates)),
+        "frame_skip": walker_fs,
     }
     results["cpu_count"] = os.cpu_count()
     return results
 
 
+def _fmt(value: float | None, spec: str) -> str:
+    return "–" if value is None else format(value, spec)
+
+
 def _table(results: dict[str, Any]) -> str:
-    lines = [f"frame_skip = {results['frame_skip']} (policy steps are frame_skip physics steps)",
-             "", "| robot | what | env steps/s | physics steps/s | ratio to raw | µs/call |",
+    lines = [f"frame_skip = {results['frame_skip']} (one env step = frame_skip physics steps); "
+             f"medians of {results['rounds']} interleaved rounds", "",
+             "| robot | what | env steps/s | physics steps/s | ratio to raw | µs/call |",
              "|---|---|---:|---:|---:|---:|"]
     for robot, row in results["robots"].items():
-        for name, entry in row.items():
-            lines.append(
-                f"| {robot} | {name} | {entry.get('env_steps_per_s', float('nan')):,.0f} | "
-                f"{entry.get('physics_steps_per_s', float('nan')):,.0f} | "
-                f"{entry.get('ratio_to_raw', float('nan')):.2f} | "
-                f"{entry.get('us_per_call', float('nan')):.1f} |")
+        for name, e in row.items():
+            ratio = e.get("ratio_to_raw", e.get("ratio", e.get("ratio_to_mj_step_cost")))
+            lines.append(f"| {robot} | {name} | {_fmt(e.get('env_steps_per_s'), ',.0f')} | "
+                         f"{_fmt(e.get('physics_steps_per_s'), ',.0f')} | {_fmt(ratio, '.2f')} | "
+                         f"{_fmt(e.get('us_per_call'), '.1f')} |")
     w = results["walker2d_v5"]
-    lines.append(f"| Walker2d-v5 | env (random actions) | {w['env_steps_per_s']:,.0f} | "
-                 f"{w['physics_steps_per_s']:,.0f} | {w['ratio_to_raw']:.2f} | nan |")
-    return "\n".join(lines).replace("nan", "–")
+    lines.append(f"| Walker2d-v5 (frame_skip {w['frame_skip']}) | env, random actions | "
+                 f"{w['env_steps_per_s']:,.0f} | {w['physics_steps_per_s']:,.0f} | "
+                 f"{w['ratio_to_raw']:.2f} | – |")
+    lines += ["", "ratio to raw: physics steps/s over raw mj_step on the same model (controller "
+              "alone: its cost in mj_steps; 'x2 / x1': env steps/s of 2 workers over 1)."]
+    return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--seconds", type=float, default=2.0, help="timing window per entry")
+    parser.add_argument("--seconds", type=float, default=5.0, help="timing budget per probe")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--skip-vector", action="store_true", help="skip the vector-env rows")
+    parser.add_argument("--rounds", type=int, default=5, help="interleaved timing rounds")
     args = parser.parse_args(argv)
     if args.seconds <= 0:
         parser.error(f"--seconds must be > 0, got {args.seconds}")
-    results = measure(args.seconds, vector=not args.skip_vector)
+    if args.rounds < 1:
+        parser.error(f"--rounds must be >= 1, got {args.rounds}")
+    results = measure(args.seconds, vector=not args.skip_vector, rounds=args.rounds)
     print(json.dumps(results, indent=2) if args.json else _table(results))
     return 0
 

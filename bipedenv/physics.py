@@ -6,6 +6,7 @@ Forces are in the world frame, as (x, z) pairs: the robots are planar.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from functools import cached_property
 
 import mujoco
@@ -13,7 +14,17 @@ import numpy as np
 
 from bipedenv.models import TERRAIN_NAME, BipedModel
 
-__all__ = ["BipedPhysics"]
+__all__ = ["BipedPhysics", "ContactScan"]
+
+
+@dataclass(frozen=True)
+class ContactScan:
+    """Terrain contacts of one physics step, per foot contact geom (order of
+    ``RobotInfo.foot_geoms``)."""
+
+    foot_contacts: np.ndarray  # bool, (n_foot_geoms,)
+    foot_forces: np.ndarray  # (n_foot_geoms, 2): GRF (x, z) in N
+    non_foot_geom: str | None  # a non-foot robot geom touching the terrain, if any
 
 
 class BipedPhysics:
@@ -101,10 +112,10 @@ class BipedPhysics:
 
     def foot_forces(self) -> np.ndarray:
         """Ground reaction force (x, z) on each foot contact geom, shape (n_foot_geoms, 2)."""
+        return self.scan_contacts().foot_forces
+
+    def _foot_forces(self, idx: np.ndarray, slots: np.ndarray, sign: np.ndarray) -> np.ndarray:
         out = np.zeros((self.foot_geom_ids.size, 2))
-        idx, robot, sign = self._terrain_contacts()
-        foot = self._foot_slot[robot] >= 0
-        idx, slots, sign = idx[foot], self._foot_slot[robot[foot]], sign[foot]
         if idx.size == 0:
             return out
         contact = self.data.contact
@@ -126,6 +137,21 @@ class BipedPhysics:
         world = np.einsum("nij,ni->nj", contact.frame[idx].reshape(-1, 3, 3), local)
         np.add.at(out, slots, sign[:, None] * world[:, [0, 2]])
         return out
+
+    def scan_contacts(self) -> ContactScan:
+        """Flags, forces and the first non-foot geom touching the terrain, from one pass over
+        the contacts of the last physics step (what an env step reads several times)."""
+        idx, robot, sign = self._terrain_contacts()
+        slots = self._foot_slot[robot]
+        foot = slots >= 0
+        flags = np.zeros(self.foot_geom_ids.size, dtype=bool)
+        flags[slots[foot]] = True
+        others = robot[~foot]
+        return ContactScan(
+            foot_contacts=flags,
+            foot_forces=self._foot_forces(idx[foot], slots[foot], sign[foot]),
+            non_foot_geom=self.model.geom(int(others[0])).name if others.size else None,
+        )
 
     def foot_contacts(self) -> np.ndarray:
         """Whether each foot contact geom touches the terrain (bool, shape (n_foot_geoms,))."""
@@ -172,9 +198,12 @@ class BipedPhysics:
         ground = np.asarray(self.biped.height_at(x + offsets), dtype=float)
         return ground - float(self.biped.height_at(x))
 
-    def leg_forces(self) -> np.ndarray:
-        """Ground reaction force (x, z) per leg, its foot contact geoms summed; shape (2, 2)."""
-        per_geom = self.foot_forces()
+    def leg_forces(self, per_geom: np.ndarray | None = None) -> np.ndarray:
+        """Ground reaction force (x, z) per leg, its foot contact geoms summed; shape (2, 2).
+
+        ``per_geom``: forces per foot contact geom already computed (e.g. by scan_contacts)."""
+        if per_geom is None:
+            per_geom = self.foot_forces()
         return per_geom.reshape(len(self.info.sides), -1, 2).sum(axis=1)
 
     @cached_property

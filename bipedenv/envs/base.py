@@ -189,6 +189,7 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
 
         model = self.model
         self.physics = BipedPhysics(self.biped, self.data)
+        self._contacts = self.physics.scan_contacts()
         info = self.biped.info
         bodies = [model.body(i).name for i in range(1, model.nbody)]
         for body in self._pushes.bodies:
@@ -311,10 +312,11 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
             data.qpos[phys.joint_qpos] += rng.uniform(-noise, noise, phys.joint_qpos.size)
             data.qvel[:] += rng.uniform(-noise, noise, model.nv)
         mujoco.mj_forward(model, data)
+        self._contacts = self.physics.scan_contacts()
         self._pushes.reset(rng)
         self._push_force[:] = 0.0
         if self._reference_in_loop:
-            self._reference_ctrl = self._reference.reset(model, data)
+            self._reference_ctrl[:] = self._reference.reset(model, data)
         self._warnings0 = self._warning_count()
         return self._get_obs()
 
@@ -329,6 +331,7 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         # No mj_forward here: the observation reads qpos/qvel (current) and the contacts of the
         # last physics step (as the controller and MuJoCo's sensors see them); a forward pass
         # per policy step would cost more than half an mj_step for nothing the loop needs.
+        self._contacts = phys.scan_contacts()
         fall = "sim_unstable" if unstable else self._fall_cause()
         terminated = bool(fall)
         x_velocity = 0.0 if unstable else rewards.forward_progress(x_before, phys.hip_x, self.dt)
@@ -384,21 +387,27 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
             mujoco.mj_step(model, data, nstep=self.frame_skip)
             applied[:] = data.ctrl
             return self._finish_simulate(t0)
+        ref = self._reference_ctrl
+        in_loop = self._reference_in_loop
+        ctrl = data.ctrl
+        # In-place arithmetic into preallocated rows: this loop runs at every physics step.
         for k in range(self.frame_skip):
             if pushes:
                 self._apply_pushes()
             mujoco.mj_step1(model, data)
-            if self._reference_in_loop:
+            row = applied[k]
+            if in_loop:
                 # The reference runs at every physics step in both modes: its FSM phase is
                 # observed, and in residual mode its torques are the base of the action.
-                ref = self._reference(model, data)
-                self._reference_ctrl = ref
-                ctrl = np.minimum(np.maximum(ref + offset, lo), hi) if residual else offset
+                self._reference.compute(model, data, out=ref)
+            if residual:
+                np.add(ref, offset, out=row)
+                np.maximum(row, lo, out=row)
+                np.minimum(row, hi, out=row)
             else:
-                ctrl = offset
-            data.ctrl[:] = ctrl
+                row[:] = offset
+            ctrl[:] = row
             mujoco.mj_step2(model, data)
-            applied[k] = ctrl
         return self._finish_simulate(t0)
 
     def _finish_simulate(self, t0: float) -> tuple[float, bool]:
@@ -426,7 +435,7 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
 
     def _fall_cause(self) -> str:
         phys = self.physics
-        touching = phys.non_foot_ground_contact()
+        touching = self._contacts.non_foot_geom
         if touching is not None:
             return f"contact:{touching}"
         lo, hi = self._healthy_height_range
@@ -457,7 +466,7 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         buf[i + nj: i + 2 * nj] = data.qvel[phys.joint_dof]
         i += 2 * nj
         nc = phys.foot_geom_ids.size
-        buf[i: i + nc] = phys.foot_contacts()
+        buf[i: i + nc] = self._contacts.foot_contacts
         i += nc
         if self._reference_in_loop:
             n = len(self._phase_names) * len(self.biped.info.sides)
@@ -489,8 +498,8 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
             "x_velocity": x_velocity,
             "com": phys.com(),
             "com_velocity": phys.com_velocity(),
-            "grf": phys.leg_forces(),
-            "foot_contacts": phys.foot_contacts(),
+            "grf": phys.leg_forces(self._contacts.foot_forces),
+            "foot_contacts": self._contacts.foot_contacts.copy(),
             "phases": tuple(self._reference.phases()) if self._reference_in_loop else (),
             "reference_torques": self._reference_ctrl.copy(),
             "push_active": bool(np.any(self._push_force != 0.0)),

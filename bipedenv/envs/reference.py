@@ -59,9 +59,14 @@ class Reference:
         return ctrl
 
     def __call__(self, model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
-        ctrl = np.array(self.controller(model, data), dtype=np.float64)
+        out = np.empty(model.nu)
+        self.compute(model, data, out)
+        return out
+
+    def compute(self, model: mujoco.MjModel, data: mujoco.MjData, out: np.ndarray) -> None:
+        """One controller step, its controls written into ``out`` (no allocation)."""
+        out[:] = self.controller(model, data)
         self._phases = ()
-        return ctrl
 
     def phases(self) -> tuple[str, ...]:
         """Each leg's mode after the latest call (names from :data:`PHASES`)."""
