@@ -56,6 +56,10 @@ class BipedPhysics:
         self._foot_slot[self.foot_geom_ids] = np.arange(self.foot_geom_ids.size)
         self._force6 = np.zeros(6)
         self._pyramidal = model.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL
+        # One foot body per side (the body of its first contact geom).
+        n_points = len(info.contact_points)
+        self._foot_bodies = np.array(
+            [model.geom_bodyid[self.foot_geom_ids[k * n_points]] for k in range(len(info.sides))])
         self.total_mass = float(model.body_subtreemass[self.trunk_id])
         self._hip_rest = model.body(info.trunk).pos.copy()
 
@@ -119,10 +123,14 @@ class BipedPhysics:
         if idx.size == 0:
             return out
         contact = self.data.contact
+        adr = contact.efc_address[idx]
+        active = adr >= 0  # a contact outside the constraint set (efc_address -1) carries none
+        idx, slots, sign, adr = idx[active], slots[active], sign[active], adr[active]
+        if idx.size == 0:
+            return out
         if self._pyramidal and np.all(contact.dim[idx] == 3):
             # mj_contactForce's pyramid decoding, vectorised: the normal force is the sum of the
             # four edge forces, each tangential one the difference of a pair times its friction.
-            adr = contact.efc_address[idx]
             edges = self.data.efc_force[adr[:, None] + np.arange(4)]
             mu = contact.friction[idx, :2]
             local = np.column_stack([edges.sum(axis=1), (edges[:, 0] - edges[:, 1]) * mu[:, 0],
@@ -138,20 +146,31 @@ class BipedPhysics:
         np.add.at(out, slots, sign[:, None] * world[:, [0, 2]])
         return out
 
-    def scan_contacts(self) -> ContactScan:
+    def scan_contacts(self, forces: bool = True) -> ContactScan:
         """Flags, forces and the first non-foot geom touching the terrain, from one pass over
-        the contacts of the last physics step (what an env step reads several times)."""
+        the contacts of the last physics step (what an env step reads several times).
+        ``forces=False`` skips the per-geom forces (zeros)."""
         idx, robot, sign = self._terrain_contacts()
         slots = self._foot_slot[robot]
         foot = slots >= 0
         flags = np.zeros(self.foot_geom_ids.size, dtype=bool)
         flags[slots[foot]] = True
         others = robot[~foot]
+        per_geom = (self._foot_forces(idx[foot], slots[foot], sign[foot]) if forces
+                    else np.zeros((self.foot_geom_ids.size, 2)))
         return ContactScan(
             foot_contacts=flags,
-            foot_forces=self._foot_forces(idx[foot], slots[foot], sign[foot]),
+            foot_forces=per_geom,
             non_foot_geom=self.model.geom(int(others[0])).name if others.size else None,
         )
+
+    def body_grf(self) -> np.ndarray:
+        """External (contact) force (x, z) on each leg's foot body, shape (n_sides, 2), from
+        ``mj_rnePostConstraint``: one C call instead of decoding every contact. It sums all
+        contacts of that body (the 5-link's foot sphere shares the shin body with the shin)."""
+        mujoco.mj_rnePostConstraint(self.model, self.data)
+        ext = self.data.cfrc_ext[self._foot_bodies]
+        return ext[:, [3, 5]].copy()
 
     def foot_contacts(self) -> np.ndarray:
         """Whether each foot contact geom touches the terrain (bool, shape (n_foot_geoms,))."""

@@ -331,7 +331,7 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         # No mj_forward here: the observation reads qpos/qvel (current) and the contacts of the
         # last physics step (as the controller and MuJoCo's sensors see them); a forward pass
         # per policy step would cost more than half an mj_step for nothing the loop needs.
-        self._contacts = phys.scan_contacts()
+        self._contacts = phys.scan_contacts(forces=False)
         fall = "sim_unstable" if unstable else self._fall_cause()
         terminated = bool(fall)
         x_velocity = 0.0 if unstable else rewards.forward_progress(x_before, phys.hip_x, self.dt)
@@ -498,7 +498,7 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
             "x_velocity": x_velocity,
             "com": phys.com(),
             "com_velocity": phys.com_velocity(),
-            "grf": phys.leg_forces(self._contacts.foot_forces),
+            "grf": phys.body_grf(),
             "foot_contacts": self._contacts.foot_contacts.copy(),
             "phases": tuple(self._reference.phases()) if self._reference_in_loop else (),
             "reference_torques": self._reference_ctrl.copy(),
