@@ -370,7 +370,8 @@ def build_parser() -> argparse.ArgumentParser:
     be.add_argument("--quick", action="store_true", help="a small grid (seconds)")
     be.add_argument("--json", action="store_true", help="print JSON instead of the table")
     be.add_argument("--out", type=Path, default=Path("out/bench"), help="output folder")
-    be.add_argument("--workers", type=int, default=1, help="local worker processes")
+    be.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                    help="local worker processes (default: one per CPU; 1 runs in-process)")
     be.add_argument("--ray-address", default=None,
                     help="run the cells on this Ray cluster ('auto', 'ray://host:10001', or "
                     "'local' to start one); needs pip install 'bipedenv[cluster]'")
