@@ -7,6 +7,11 @@ ranges), with their logged internals in ``controller.state``
 angle, touchdown angle, stance side). Each robot's module also has
 ``set_initial_state(model, data, rng, ...)`` placing the robot mid-stride on a nominal gait.
 The 7-link module is imported on first use, so the 5-link works without it.
+
+``implementation``: ``"fast"`` (default) runs the per-step laws as one numba kernel
+(:mod:`controllers.fast_controllers`, about a third of a ``mj_step``; docs/performance.md);
+``"python"`` is the straightforward scalar-Python reference of the same laws. The OSC mapping
+exists in Python only, so ``mapping="osc"`` always uses it.
 """
 
 from __future__ import annotations
@@ -21,7 +26,8 @@ import numpy as np
 from .laws import ControllerState
 from .mapping import MAPPINGS, check_mapping
 
-__all__ = ["MAPPINGS", "ROBOTS", "ReferenceController", "default_params", "set_initial_state"]
+__all__ = ["IMPLEMENTATIONS", "MAPPINGS", "ROBOTS", "ReferenceController", "default_params",
+           "set_initial_state"]
 
 # robot -> (module, controller class, parameter class)
 _IMPLEMENTATIONS: dict[str, tuple[str, str, str]] = {
@@ -29,6 +35,10 @@ _IMPLEMENTATIONS: dict[str, tuple[str, str, str]] = {
     "seven_link": ("seven_link", "SevenLinkController", "SevenLinkParams"),
 }
 ROBOTS: tuple[str, ...] = tuple(_IMPLEMENTATIONS)
+IMPLEMENTATIONS: tuple[str, ...] = ("fast", "python")
+# robot -> class of the fast implementation in controllers.fast_controllers
+_FAST: dict[str, str] = {"five_link": "FastFiveLinkController",
+                         "seven_link": "FastSevenLinkController"}
 
 
 def _module(robot: str) -> ModuleType:
@@ -51,16 +61,29 @@ def set_initial_state(model: mujoco.MjModel, data: mujoco.MjData, robot: str,
 class ReferenceController:
     """The thesis's hierarchical controller for ``robot`` ("five_link" or "seven_link").
 
-    ``params``: the robot's parameter dataclass (None: defaults); ``mapping``: "jt" or "osc".
+    ``params``: the robot's parameter dataclass (None: defaults); ``mapping``: "jt" or "osc";
+    ``implementation``: "fast" (numba kernel; "osc" falls back to "python") or "python". The
+    one in use is :attr:`implementation`.
     """
 
     def __init__(self, model: mujoco.MjModel, robot: str, params: Any = None,
-                 mapping: str = "jt") -> None:
+                 mapping: str = "jt", implementation: str = "fast") -> None:
         module = _module(robot)
         check_mapping(mapping)
-        cls = getattr(module, _IMPLEMENTATIONS[robot][1])
+        if implementation not in IMPLEMENTATIONS:
+            raise ValueError(f"unknown implementation {implementation!r}; "
+                             f"valid choices: {list(IMPLEMENTATIONS)}")
+        if implementation == "fast" and mapping == "osc":
+            implementation = "python"  # OSC's dense solves are numpy; only JT is compiled
+        if implementation == "fast":
+            # imported on first use: numba costs ~0.5 s to import
+            fast = importlib.import_module(f"{__package__}.fast_controllers")
+            cls = getattr(fast, _FAST[robot])
+        else:
+            cls = getattr(module, _IMPLEMENTATIONS[robot][1])
         self.robot = robot
         self.mapping = mapping
+        self.implementation = implementation
         self.impl = cls(model, params, mapping)
 
     @property
