@@ -1,0 +1,112 @@
+"""Cost of a reference-controller call, "python" vs "fast", against ``mj_step``, in one run.
+
+    python -m bipedenv.controllers.fast_bench [--seconds 1] [--rounds 5] [--json]
+
+Per robot: states are recorded along the Python controller's own walk; each timing loop writes
+one of them into ``MjData`` and calls the controller (the write alone is timed and subtracted);
+``mj_step`` runs on the same model from the walking start (reset every 500 steps so contacts
+stay realistic). The three are timed in turn for ``--rounds`` rounds and the medians reported,
+so a shared, noisy machine loads them alike.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
+from collections.abc import Callable
+
+import mujoco
+import numpy as np
+from bipedenv.controllers.reference import ReferenceController, set_initial_state
+
+from bipedenv.models import build_model
+
+__all__ = ["controller_costs", "main"]
+
+
+def _seconds_per_call(fn: Callable[[], None], seconds: float, batch: int = 200) -> float:
+    for _ in range(batch):  # warm-up
+        fn()
+    n = 0
+    start = time.perf_counter()
+    while True:
+        for _ in range(batch):
+            fn()
+        n += batch
+        elapsed = time.perf_counter() - start
+        if elapsed >= seconds:
+            return elapsed / n
+
+
+def controller_costs(robot: str, seconds: float = 1.0, rounds: int = 5) -> dict[str, float]:
+    """Median microseconds per call of ``mj_step`` and of both implementations (jt mapping)."""
+    model = build_model(robot).model
+    data = mujoco.MjData(model)
+    impls = {name: ReferenceController(model, robot, implementation=name)
+             for name in ("python", "fast")}
+    set_initial_state(model, data, robot, np.random.default_rng(0))
+    start = data.qpos.copy(), data.qvel.copy()
+    states = []
+    for i in range(2000):
+        mujoco.mj_step1(model, data)
+        data.ctrl[:] = impls["python"](model, data)
+        impls["fast"](model, data)  # compiles (or loads the cache) outside the timing
+        mujoco.mj_step2(model, data)
+        if i % 10 == 0:
+            states.append((data.qpos.copy(), data.qvel.copy()))
+    mujoco.mj_forward(model, data)
+    k = [0]
+
+    def write() -> None:
+        qpos, qvel = states[k[0] % len(states)]
+        k[0] += 1
+        data.qpos[:] = qpos
+        data.qvel[:] = qvel
+
+    def caller(controller: ReferenceController) -> Callable[[], None]:
+        def call() -> None:
+            write()
+            controller(model, data)
+        return call
+
+    step_data = mujoco.MjData(model)
+    step_data.qpos[:], step_data.qvel[:] = start
+    count = [0]
+
+    def step() -> None:
+        mujoco.mj_step(model, step_data)
+        count[0] += 1
+        if count[0] % 500 == 0:
+            step_data.qpos[:], step_data.qvel[:] = start
+
+    samples: dict[str, list[float]] = {"mj_step": [], "python": [], "fast": []}
+    for _ in range(rounds):
+        samples["mj_step"].append(_seconds_per_call(step, seconds, batch=500))
+        t_write = _seconds_per_call(write, seconds / 4)
+        for name, controller in impls.items():
+            samples[name].append(_seconds_per_call(caller(controller), seconds) - t_write)
+    return {name: 1e6 * statistics.median(v) for name, v in samples.items()}
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=1.0, help="per timing loop")
+    parser.add_argument("--rounds", type=int, default=5)
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args(argv)
+    out = {robot: controller_costs(robot, args.seconds, args.rounds)
+           for robot in ("five_link", "seven_link")}
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return
+    print(f"{'robot':<11} {'mj_step us':>10} {'python us':>10} {'fast us':>8} "
+          f"{'python/step':>11} {'fast/step':>9}")
+    for robot, r in out.items():
+        print(f"{robot:<11} {r['mj_step']:10.2f} {r['python']:10.2f} {r['fast']:8.2f} "
+              f"{r['python'] / r['mj_step']:11.2f} {r['fast'] / r['mj_step']:9.2f}")
+
+
+if __name__ == "__main__":
+    main()
