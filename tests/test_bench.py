@@ -60,7 +60,8 @@ def test_bad_grid_input_names_the_choices() -> None:
 def test_serial_processes_and_ray_give_identical_results() -> None:
     serial = run_cells(TINY, workers=1, progress=False)
     pooled = run_cells(TINY, workers=2, progress=False)
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    # address="local": always a fresh 2-CPU instance, never a cluster someone else started
+    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
         on_ray = run_cells(TINY, ray_address="local", progress=False)
     finally:
