@@ -58,6 +58,7 @@ if not os.environ.get("DISPLAY"):
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 from bipedenv.controllers.reference import (  # noqa: E402
+    IMPLEMENTATIONS,
     MAPPINGS,
     ROBOTS,
     ReferenceController,
@@ -165,11 +166,12 @@ def make_episode_terrain(robot: str, name: str, seed: int, amplitude: float | No
     return terrain.reseeded(seed) if terrain.is_random else terrain
 
 
-def make_controller_factory(robot: str, mapping: str = "jt", params: Any = None
-                            ) -> ControllerFactory:
+def make_controller_factory(robot: str, mapping: str = "jt", params: Any = None,
+                            implementation: str = "fast") -> ControllerFactory:
     """A factory building the robot's ``ReferenceController`` for a compiled model."""
     def factory(model: mujoco.MjModel) -> ReferenceController:
-        return ReferenceController(model, robot, params=params, mapping=mapping)
+        return ReferenceController(model, robot, params=params, mapping=mapping,
+                                   implementation=implementation)
     return factory
 
 
@@ -698,6 +700,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--robot", choices=ROBOTS, default="five_link")
     parser.add_argument("--terrain", choices=sorted(TERRAINS), default="flat")
     parser.add_argument("--mapping", choices=MAPPINGS, default="jt")
+    parser.add_argument("--implementation", choices=IMPLEMENTATIONS, default="fast",
+                        help="numba kernel or the scalar-Python reference of the same laws")
     parser.add_argument("--seeds", type=int, default=5, help="episodes, seeds 0..N-1")
     parser.add_argument("--seconds", type=float, default=20.0)
     parser.add_argument("--steps", type=int, default=None, help="stop at N touchdowns")
@@ -719,7 +723,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         params = _parse_params(args.robot, args.param) if args.param else None
     except ValueError as err:
         parser.error(str(err))
-    factory = make_controller_factory(args.robot, args.mapping, params)
+    factory = make_controller_factory(args.robot, args.mapping, params, args.implementation)
     pushes = THESIS_PUSHES if args.push == "thesis" else ()
 
     results = []
