@@ -73,11 +73,13 @@ def test_initial_state_is_mid_stride_and_seeded(biped) -> None:  # type: ignore[
         set_initial_state(model, data, np.random.default_rng(0), stance="middle")
 
 
-def _walk(biped, mapping: str, seconds: float):  # type: ignore[no-untyped-def]
+def _walk(biped, mapping: str, seconds: float,  # type: ignore[no-untyped-def]
+          implementation: str = "python"):
     model = biped.model
     data = mujoco.MjData(model)
     physics = BipedPhysics(biped, data)
-    controller = ReferenceController(model, "five_link", mapping=mapping)
+    controller = ReferenceController(model, "five_link", mapping=mapping,
+                                     implementation=implementation)
     set_initial_state(model, data, np.random.default_rng(0))
     controller.reset()
     hip = model.site("hip").id
@@ -94,8 +96,10 @@ def _walk(biped, mapping: str, seconds: float):  # type: ignore[no-untyped-def]
     return controller, float(data.site_xpos[hip][0]) - x0
 
 
-def test_five_second_walk_on_flat_ground(biped) -> None:  # type: ignore[no-untyped-def]
-    controller, distance = _walk(biped, "jt", WALK_SECONDS)
+@pytest.mark.parametrize("implementation", ["python", "fast"])
+def test_five_second_walk_on_flat_ground(biped, implementation: str  # type: ignore[no-untyped-def]
+                                         ) -> None:
+    controller, distance = _walk(biped, "jt", WALK_SECONDS, implementation)
     assert distance > WALK_MIN_DISTANCE
     state = controller.state
     assert state.steps >= 10
