@@ -1,6 +1,7 @@
 """Cost of a reference-controller call, "python" vs "fast", against ``mj_step``, in one run.
 
     python -m bipedenv.controllers.fast_bench [--seconds 1] [--rounds 5] [--json]
+    python -m bipedenv.controllers.fast_bench --profile python   # pyinstrument, both robots
 
 Per robot: states are recorded along the Python controller's own walk; each timing loop writes
 one of them into ``MjData`` and calls the controller (the write alone is timed and subtracted);
@@ -40,6 +41,43 @@ def _seconds_per_call(fn: Callable[[], None], seconds: float, batch: int = 200) 
             return elapsed / n
 
 
+def _recorded_states(model: mujoco.MjModel, data: mujoco.MjData, robot: str,
+                     controllers: list[ReferenceController],
+                     steps: int = 2000) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Walk ``steps`` from the nominal start driven by ``controllers[0]`` (the others are
+    called on the same states); every 10th state."""
+    set_initial_state(model, data, robot, np.random.default_rng(0))
+    states = []
+    for i in range(steps):
+        mujoco.mj_step1(model, data)
+        data.ctrl[:] = controllers[0](model, data)
+        for other in controllers[1:]:
+            other(model, data)  # compiles (or loads the cache) outside any timing
+        mujoco.mj_step2(model, data)
+        if i % 10 == 0:
+            states.append((data.qpos.copy(), data.qvel.copy()))
+    return states
+
+
+def profile(robot: str, implementation: str, calls: int = 100_000) -> str:
+    """pyinstrument text profile of ``calls`` controller calls on recorded walking states."""
+    from pyinstrument import Profiler
+
+    model = build_model(robot).model
+    data = mujoco.MjData(model)
+    controller = ReferenceController(model, robot, implementation=implementation)
+    states = _recorded_states(model, data, robot, [controller])
+    profiler = Profiler(interval=1e-4)
+    profiler.start()
+    for i in range(calls):
+        qpos, qvel = states[i % len(states)]
+        data.qpos[:] = qpos
+        data.qvel[:] = qvel
+        controller(model, data)
+    profiler.stop()
+    return str(profiler.output_text(unicode=False, color=False))
+
+
 def controller_costs(robot: str, seconds: float = 1.0, rounds: int = 5) -> dict[str, float]:
     """Median microseconds per call of ``mj_step`` and of both implementations (jt mapping)."""
     model = build_model(robot).model
@@ -48,14 +86,7 @@ def controller_costs(robot: str, seconds: float = 1.0, rounds: int = 5) -> dict[
              for name in ("python", "fast")}
     set_initial_state(model, data, robot, np.random.default_rng(0))
     start = data.qpos.copy(), data.qvel.copy()
-    states = []
-    for i in range(2000):
-        mujoco.mj_step1(model, data)
-        data.ctrl[:] = impls["python"](model, data)
-        impls["fast"](model, data)  # compiles (or loads the cache) outside the timing
-        mujoco.mj_step2(model, data)
-        if i % 10 == 0:
-            states.append((data.qpos.copy(), data.qvel.copy()))
+    states = _recorded_states(model, data, robot, [impls["python"], impls["fast"]])
     mujoco.mj_forward(model, data)
     k = [0]
 
@@ -95,7 +126,14 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--seconds", type=float, default=1.0, help="per timing loop")
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--json", action="store_true")
+    parser.add_argument("--profile", choices=("python", "fast"),
+                        help="print a pyinstrument profile of this implementation instead")
     args = parser.parse_args(argv)
+    if args.profile:
+        for robot in ("five_link", "seven_link"):
+            print(f"--- {robot}, {args.profile} ---")
+            print(profile(robot, args.profile))
+        return
     out = {robot: controller_costs(robot, args.seconds, args.rounds)
            for robot in ("five_link", "seven_link")}
     if args.json:
