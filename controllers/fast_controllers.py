@@ -86,6 +86,7 @@ class _FastMixin:
         self._state = value
 
     def _sync(self) -> None:
+        """Copy the kernel's buffers into :attr:`state` (each robot's class defines it)."""
         raise NotImplementedError
 
     def _bind(self, data: mujoco.MjData) -> None:
@@ -110,8 +111,8 @@ class _FastMixin:
     def _pack(self, model: mujoco.MjModel, legs: list[VirtualLeg]) -> list[tuple[int, int]]:
         self._chain, counts, rows = _chain_table(model, legs)
         self._ncount = counts
-        self._ctrlrange = np.ascontiguousarray(model.actuator_ctrlrange, dtype=np.float64)
-        self._ctrlrange = self._ctrlrange.reshape(-1)
+        # (lo, hi) pairs, flat
+        self._ctrlrange = np.array(model.actuator_ctrlrange, dtype=np.float64).reshape(-1)
         self._geo = np.zeros(2 * K.GEO_N)
         self._log = np.zeros(2 * K.LOG_N)
         self._data = None
