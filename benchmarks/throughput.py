@@ -14,32 +14,22 @@ import argparse
 import json
 import os
 import sys
-import time
 from collections.abc import Callable
 from typing import Any
 
 import gymnasium as gym
 import mujoco
 import numpy as np
-from bipedenv.controllers.reference import ReferenceController, set_initial_state
+from bipedenv.controllers.fast_bench import controller_costs, seconds_per_call
+from bipedenv.controllers.reference import set_initial_state
 
 import bipedenv  # noqa: F401  (registers the envs)
 from bipedenv.models import ROBOTS
 
 
 def _rate(fn: Callable[[], None], seconds: float, batch: int = 100) -> float:
-    """Calls of ``fn`` per second, timed over at least ``seconds`` after a warm-up batch."""
-    for _ in range(batch):
-        fn()
-    n = 0
-    start = time.perf_counter()
-    while True:
-        for _ in range(batch):
-            fn()
-        n += batch
-        elapsed = time.perf_counter() - start
-        if elapsed >= seconds:
-            return n / elapsed
+    """Calls of ``fn`` per second."""
+    return 1.0 / seconds_per_call(fn, seconds, batch)
 
 
 def _env_rate(env: gym.Env, seconds: float, action: Callable[[], np.ndarray]) -> float:
@@ -76,41 +66,6 @@ def _raw_rate(model: mujoco.MjModel, robot: str, seconds: float) -> float:
         if count[0] % 500 == 0:  # stay near the walking state, where contacts are realistic
             data.qpos[:], data.qvel[:] = start
     return _rate(step, seconds, batch=500)
-
-
-def _controller_us(model: mujoco.MjModel, robot: str, seconds: float) -> float:
-    """Microseconds per reference-controller call, on states along its own walk."""
-    data = mujoco.MjData(model)
-    controller = ReferenceController(model, robot)
-    set_initial_state(model, data, robot, np.random.default_rng(0))
-    mujoco.mj_forward(model, data)
-    states = []
-    for _ in range(1000):
-        mujoco.mj_step1(model, data)
-        data.ctrl[:] = controller(model, data)
-        mujoco.mj_step2(model, data)
-        if _ % 10 == 0:
-            states.append((data.qpos.copy(), data.qvel.copy()))
-    i = [0]
-
-    def call() -> None:
-        qpos, qvel = states[i[0] % len(states)]
-        i[0] += 1
-        data.qpos[:] = qpos
-        data.qvel[:] = qvel
-        controller(model, data)
-
-    # The state writes are part of the loop; time them alone and subtract.
-    def writes() -> None:
-        qpos, qvel = states[i[0] % len(states)]
-        i[0] += 1
-        data.qpos[:] = qpos
-        data.qvel[:] = qvel
-
-    mujoco.mj_forward(model, data)
-    t_call = 1.0 / _rate(call, seconds)
-    t_write = 1.0 / _rate(writes, seconds / 4)
-    return (t_call - t_write) * 1e6
 
 
 def _vector_rates(env_id: str, kwargs: dict[str, Any], seconds: float) -> dict[str, float]:
@@ -184,13 +139,11 @@ def _robot_rows(robot: str, seconds: float, rounds: int, vector: bool) -> dict[s
             for name, env in envs.items()}
     raw: list[float] = []
     physics: dict[str, list[float]] = {name: [] for name in envs}
-    controller_us: list[float] = []
     window = seconds / rounds
     for _ in range(rounds):
         raw.append(_raw_rate(model, robot, window))
         for name, env in envs.items():
             physics[name].append(_env_rate(env, window, acts[name]) * frame_skip)
-        controller_us.append(_controller_us(model, robot, window))
     for env in envs.values():
         env.close()
     raw_median = float(np.median(raw))
@@ -200,9 +153,11 @@ def _robot_rows(robot: str, seconds: float, rounds: int, vector: bool) -> dict[s
         rate = float(np.median(rates))
         row[name] = {"env_steps_per_s": rate / frame_skip, "physics_steps_per_s": rate,
                      "ratio_to_raw": ratios[name]}
-    cost = np.asarray(controller_us) * 1e-6 * np.asarray(raw)  # in units of one mj_step
-    row["controller alone"] = {"us_per_call": float(np.median(controller_us)),
-                               "ratio_to_mj_step_cost": float(np.median(cost))}
+    # The controller alone, both implementations against mj_step, in its own interleaved rounds.
+    costs = controller_costs(robot, seconds / rounds, rounds)
+    for impl in ("fast", "python"):
+        row[f"controller alone ({impl})"] = {
+            "us_per_call": costs[impl], "ratio_to_mj_step_cost": costs[impl] / costs["mj_step"]}
     for name, rate in _rollout_rates(model, robot, seconds / 2).items():
         row[name] = {"physics_steps_per_s": rate, "ratio_to_raw": rate / raw_median}
     if vector:

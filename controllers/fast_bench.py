@@ -24,10 +24,11 @@ from bipedenv.controllers.reference import ReferenceController, set_initial_stat
 
 from bipedenv.models import build_model
 
-__all__ = ["controller_costs", "main"]
+__all__ = ["controller_costs", "main", "seconds_per_call"]
 
 
-def _seconds_per_call(fn: Callable[[], None], seconds: float, batch: int = 200) -> float:
+def seconds_per_call(fn: Callable[[], None], seconds: float, batch: int = 200) -> float:
+    """Mean seconds per call of ``fn``, timed over at least ``seconds`` after a warm-up batch."""
     for _ in range(batch):  # warm-up
         fn()
     n = 0
@@ -114,10 +115,10 @@ def controller_costs(robot: str, seconds: float = 1.0, rounds: int = 5) -> dict[
 
     samples: dict[str, list[float]] = {"mj_step": [], "python": [], "fast": []}
     for _ in range(rounds):
-        samples["mj_step"].append(_seconds_per_call(step, seconds, batch=500))
-        t_write = _seconds_per_call(write, seconds / 4)
+        samples["mj_step"].append(seconds_per_call(step, seconds, batch=500))
+        t_write = seconds_per_call(write, seconds / 4)
         for name, controller in impls.items():
-            samples[name].append(_seconds_per_call(caller(controller), seconds) - t_write)
+            samples[name].append(seconds_per_call(caller(controller), seconds) - t_write)
     return {name: 1e6 * statistics.median(v) for name, v in samples.items()}
 
 
