@@ -266,6 +266,11 @@ class HeightfieldGrid:
     def xs(self) -> np.ndarray:
         return np.linspace(self.x_min, self.x_max, self.ncol)
 
+    @property
+    def spacing(self) -> float:
+        """Actual distance between grid points (``resolution`` rounded to fit the extent)."""
+        return (self.x_max - self.x_min) / (self.ncol - 1)
+
 
 @dataclass(frozen=True)
 class HeightProfile:
@@ -293,8 +298,29 @@ class HeightProfile:
 
     def height_at(self, x: float | np.ndarray) -> float | np.ndarray:
         """Ground height under ``x`` on the surface MuJoCo collides against."""
+        if isinstance(x, float | int):
+            return self._height_scalar(float(x))
         z = np.interp(x, self.xs, self.surface)
         return float(z) if np.ndim(z) == 0 else z
+
+    def _height_scalar(self, x: float) -> float:
+        # The grid is uniform: index arithmetic on a Python list, ~20x cheaper than np.interp
+        # on the 8000-point arrays (it runs several times per env step); same linear surface.
+        values = self._surface_list
+        grid = self.grid
+        last = len(values) - 1
+        u = (x - grid.x_min) / grid.spacing
+        if u <= 0.0:
+            return values[0]
+        if u >= last:
+            return values[last]
+        i = int(u)
+        frac = u - i
+        return values[i] + frac * (values[i + 1] - values[i])
+
+    @cached_property
+    def _surface_list(self) -> list[float]:
+        return self.surface.tolist()
 
     def slope_at(self, x: float) -> float:
         """Ground slope dz/dx under ``x`` (of the grid segment containing x)."""

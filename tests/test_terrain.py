@@ -126,3 +126,12 @@ def test_grid_validation() -> None:
     with pytest.raises(ValueError, match="x_max"):
         HeightfieldGrid(x_min=1.0, x_max=0.0)
     assert HeightfieldGrid(resolution=0.01).ncol == 4001
+
+
+@pytest.mark.parametrize("terrain", ALL, ids=lambda t: t.kind)
+def test_scalar_height_lookup_equals_the_interpolation(terrain: Terrain) -> None:
+    profile = sample(terrain, HeightfieldGrid(resolution=0.0071))  # spacing != resolution
+    xs = np.random.default_rng(5).uniform(-3.0, 40.0, 2000)
+    vector = profile.height_at(xs)
+    scalar = np.array([profile.height_at(float(x)) for x in xs])
+    np.testing.assert_allclose(scalar, vector, rtol=0, atol=1e-12)

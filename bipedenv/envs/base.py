@@ -189,7 +189,8 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
 
         model = self.model
         self.physics = BipedPhysics(self.biped, self.data)
-        self._contacts = self.physics.scan_contacts()
+        self._contacts = self.physics.scan_contacts(forces=False)
+        self._trunk_height = self.physics.trunk_height()
         info = self.biped.info
         bodies = [model.body(i).name for i in range(1, model.nbody)]
         for body in self._pushes.bodies:
@@ -215,6 +216,7 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         self._obs_low, self._obs_high = low, high
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
         self._obs_buf = np.zeros(low.size)
+        self._obs_out = np.zeros(low.size, dtype=np.float32)
         self._reference_ctrl = np.zeros(model.nu)
         self._applied = np.zeros((self.frame_skip, model.nu))
         self._push_force = np.zeros(2)
@@ -312,7 +314,8 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
             data.qpos[phys.joint_qpos] += rng.uniform(-noise, noise, phys.joint_qpos.size)
             data.qvel[:] += rng.uniform(-noise, noise, model.nv)
         mujoco.mj_forward(model, data)
-        self._contacts = self.physics.scan_contacts()
+        self._contacts = self.physics.scan_contacts(forces=False)
+        self._trunk_height = self.physics.trunk_height()
         self._pushes.reset(rng)
         self._push_force[:] = 0.0
         if self._reference_in_loop:
@@ -332,6 +335,7 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         # last physics step (as the controller and MuJoCo's sensors see them); a forward pass
         # per policy step would cost more than half an mj_step for nothing the loop needs.
         self._contacts = phys.scan_contacts(forces=False)
+        self._trunk_height = phys.trunk_height()
         fall = "sim_unstable" if unstable else self._fall_cause()
         terminated = bool(fall)
         x_velocity = 0.0 if unstable else rewards.forward_progress(x_before, phys.hip_x, self.dt)
@@ -439,7 +443,7 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         if touching is not None:
             return f"contact:{touching}"
         lo, hi = self._healthy_height_range
-        if not lo <= phys.trunk_height() <= hi:
+        if not lo <= self._trunk_height <= hi:
             return "trunk_height"
         lo, hi = self._healthy_pitch_range
         if not lo <= phys.pitch <= hi:
@@ -455,7 +459,7 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         if not self._exclude_x_position:
             buf[0] = phys.hip_x
             i = 1
-        buf[i] = phys.trunk_height()
+        buf[i] = self._trunk_height
         buf[i + 1] = data.qpos[phys.qpos_pitch]
         buf[i + 2] = data.qvel[phys.dof_x]
         buf[i + 3] = data.qvel[phys.dof_z]
@@ -481,7 +485,10 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
             # An unstable step can leave non-finite values behind: keep the observation in its
             # space.
             np.nan_to_num(buf, copy=False, nan=0.0, posinf=np.inf, neginf=-np.inf)
-        return np.clip(buf, self._obs_low, self._obs_high).astype(np.float32)
+        out = self._obs_out
+        np.maximum(buf, self._obs_low, out=out, casting="same_kind")
+        np.minimum(out, self._obs_high, out=out)
+        return out.copy()  # a fresh array per step: callers may keep observations
 
     def _phase_one_hot(self) -> np.ndarray:
         phases = self._reference.phases()
