@@ -15,6 +15,7 @@ The logged :attr:`state` is filled from the kernel's buffers when it is read, no
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from typing import Any
 
 import mujoco
@@ -63,7 +64,7 @@ def _chain_table(model: mujoco.MjModel, legs: list[VirtualLeg]) -> tuple[np.ndar
     return table, counts, rows
 
 
-class _FastMixin:
+class _FastMixin(ABC):
     """Binding to ``MjData``, lazy logging and pickling shared by both fast controllers."""
 
     implementation = "fast"
@@ -85,9 +86,9 @@ class _FastMixin:
     def state(self, value: ControllerState) -> None:
         self._state = value
 
+    @abstractmethod
     def _sync(self) -> None:
         """Copy the kernel's buffers into :attr:`state` (each robot's class defines it)."""
-        raise NotImplementedError
 
     def _bind(self, data: mujoco.MjData) -> None:
         """Flat views of ``data``'s arrays (its buffers never move for the life of ``data``;
