@@ -33,6 +33,7 @@ from .laws import (
     HALF_PI,
     ControllerState,
     LegLog,
+    apply_polar_jt,
     clip_beta,
     force_direction,
     grf_polar,
@@ -279,24 +280,11 @@ class FiveLinkController:
             fx, fz = polar_to_world(vl.angle, radial, tangential)
             log.mode = leg.mode
             log.contact = leg.contact
-            log.length = vl.length
-            log.angle = vl.angle
-            log.length_rate = vl.length_rate
-            log.angle_rate = vl.angle_rate
-            log.length_target = target
-            log.force_radial = radial
-            log.force_tangential = tangential
-            log.force_x = fx
-            log.force_z = fz
-            log.beta = beta
+            log.record(vl, target, radial, tangential, fx, fz, beta)
 
         ctrl = self.ctrl
         if self.osc is None:
-            for leg in self.legs:
-                log = leg.log
-                taus = leg.leg.joint_torques(log.force_radial, log.force_tangential * log.length)
-                for a, tau, lo, hi in zip(leg.act_ids, taus, leg.lo, leg.hi, strict=True):
-                    ctrl[a] = lo if tau < lo else hi if tau > hi else tau
+            apply_polar_jt(self.legs, ctrl)
         else:
             self._osc(model, data)
 

@@ -17,6 +17,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:  # annotations only: the laws themselves use no numpy
+    import numpy as np
 
 __all__ = [
     "HALF_PI",
@@ -187,6 +191,32 @@ class LegLog:
     force_x: float = 0.0  # commanded force on the hip, world x (N): the desired GRF in stance
     force_z: float = 0.0
     beta: float = 0.0  # commanded GRF angle from the leg, clockwise (rad); 0 outside stance
+
+    def record(self, leg: Any, target: float, radial: float, tangential: float, fx: float,
+               fz: float, beta: float) -> None:
+        """One control step's values: the virtual ``leg``'s state (length, angle and their
+        rates) and the commanded forces."""
+        self.length = leg.length
+        self.angle = leg.angle
+        self.length_rate = leg.length_rate
+        self.angle_rate = leg.angle_rate
+        self.length_target = target
+        self.force_radial = radial
+        self.force_tangential = tangential
+        self.force_x = fx
+        self.force_z = fz
+        self.beta = beta
+
+
+def apply_polar_jt(legs: Any, ctrl: np.ndarray) -> None:
+    """Polar Jacobian transpose of each leg's logged ``(F_r, F_t)`` into ``ctrl``, clipped to
+    the leg's actuator limits (``leg.leg``: the VirtualLeg; ``leg.act_ids``, ``leg.lo``,
+    ``leg.hi``: its hip/knee actuators and limits)."""
+    for leg in legs:
+        log = leg.log
+        taus = leg.leg.joint_torques(log.force_radial, log.force_tangential * log.length)
+        for a, tau, lo, hi in zip(leg.act_ids, taus, leg.lo, leg.hi, strict=True):
+            ctrl[a] = lo if tau < lo else hi if tau > hi else tau
 
 
 @dataclass
