@@ -195,9 +195,6 @@ class BipedPhysics:
                 depth = max(depth, -float(con.dist))
         return depth
 
-    # --- additions for the envs --------------------------------------------------------------
-    # The root slides start from the trunk body's offset, so world positions come from the hip
-    # site (qpos[rootz] alone is the height change from the model's initial pose).
     def hip_position(self) -> np.ndarray:
         """World position (x, z) of the hip (the root frame), valid after mj_forward / mj_step1."""
         p = self.data.site_xpos[self._hip_site]
@@ -217,15 +214,6 @@ class BipedPhysics:
         ground = np.asarray(self.biped.height_at(x + offsets), dtype=float)
         return ground - float(self.biped.height_at(x))
 
-    def leg_forces(self, per_geom: np.ndarray | None = None) -> np.ndarray:
-        """Ground reaction force (x, z) per leg, its foot contact geoms summed; shape (2, 2).
-
-        ``per_geom``: forces per foot contact geom already computed (e.g. by scan_contacts)."""
-        if per_geom is None:
-            per_geom = self.foot_forces()
-        return per_geom.reshape(len(self.info.sides), -1, 2).sum(axis=1)
-
     @cached_property
     def _hip_site(self) -> int:
-        # Resolved once, on first use, so the existing constructor stays untouched.
         return int(self.model.site(self.info.hip_site).id)
