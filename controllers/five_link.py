@@ -43,7 +43,7 @@ from .laws import (
     swing_angle_pd,
     vbla_touchdown_angle,
 )
-from .legs import VirtualLeg
+from .legs import VirtualLeg, hold_point_still, set_root_swing_rates
 from .mapping import OperationalSpaceMapping, check_mapping
 
 __all__ = ["FiveLinkController", "FiveLinkParams", "set_initial_state"]
@@ -476,20 +476,12 @@ def set_initial_state(model: mujoco.MjModel, data: mujoco.MjData, rng: np.random
         hip, knee = _leg_ik(psi, length, femur, pitch)
         qpos[model.joint(f"{side}_hip").qposadr[0]] = hip
         qpos[model.joint(f"{side}_knee").qposadr[0]] = knee
-    qvel = data.qvel
-    qvel[model.joint("rootx").dofadr[0]] = speed
-    qvel[model.joint("rootz").dofadr[0]] = vz
-    qvel[model.joint("rooty").dofadr[0]] = pitch_rate
-    qvel[model.joint(f"{swing}_hip").dofadr[0]] = swing_hip_rate
-    qvel[model.joint(f"{swing}_knee").dofadr[0]] = swing_knee_rate
+    set_root_swing_rates(model, data, swing, speed, vz, pitch_rate, swing_hip_rate,
+                         swing_knee_rate)
     mujoco.mj_forward(model, data)
     # Stance joint rates that keep the stance foot still: J_leg qdot_leg = -J_rest qdot_rest.
-    jac = np.zeros((3, model.nv))
-    mujoco.mj_jacSite(model, data, jac, None, model.site(f"{stance}_foot").id)
     leg_dofs = [int(model.joint(f"{stance}_{j}").dofadr[0]) for j in _LEG_JOINTS]
-    planar = jac[[0, 2]]
-    rest = planar @ qvel - planar[:, leg_dofs] @ qvel[leg_dofs]
-    qvel[leg_dofs] = np.linalg.solve(planar[:, leg_dofs], -rest)
+    hold_point_still(model, data, f"{stance}_foot", leg_dofs)
     mujoco.mj_forward(model, data)
     return stance
 

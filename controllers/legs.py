@@ -25,7 +25,7 @@ from collections.abc import Sequence
 import mujoco
 import numpy as np
 
-__all__ = ["VirtualLeg", "chain_dofs"]
+__all__ = ["VirtualLeg", "chain_dofs", "hold_point_still", "set_root_swing_rates"]
 
 # Rows of a MuJoCo 3xnv translational Jacobian in the sagittal plane.
 _X, _Z = 0, 2
@@ -40,6 +40,34 @@ def chain_dofs(model: mujoco.MjModel, body_id: int) -> list[int]:
         dofs[:0] = range(start, start + int(model.body_dofnum[b]))
         b = int(model.body_parentid[b])
     return dofs
+
+
+def set_root_swing_rates(model: mujoco.MjModel, data: mujoco.MjData, swing: str, speed: float,
+                         vz: float, pitch_rate: float, swing_hip_rate: float,
+                         swing_knee_rate: float) -> None:
+    """Write the root (x, z, pitch) and swing hip/knee velocities of a planar biped."""
+    qvel = data.qvel
+    qvel[model.joint("rootx").dofadr[0]] = speed
+    qvel[model.joint("rootz").dofadr[0]] = vz
+    qvel[model.joint("rooty").dofadr[0]] = pitch_rate
+    qvel[model.joint(f"{swing}_hip").dofadr[0]] = swing_hip_rate
+    qvel[model.joint(f"{swing}_knee").dofadr[0]] = swing_knee_rate
+
+
+def hold_point_still(model: mujoco.MjModel, data: mujoco.MjData, site_name: str,
+                     leg_dofs: Sequence[int]) -> None:
+    """Set the ``leg_dofs`` rates so site ``site_name`` has zero sagittal (x, z) velocity.
+
+    Solves J_leg qdot_leg = -J_rest qdot_rest; needs the Jacobians of the current state
+    (call after ``mj_forward``).
+    """
+    qvel = data.qvel
+    jac = np.zeros((3, model.nv))
+    mujoco.mj_jacSite(model, data, jac, None, model.site(site_name).id)
+    leg_dofs = list(leg_dofs)
+    planar = jac[[0, 2]]
+    rest = planar @ qvel - planar[:, leg_dofs] @ qvel[leg_dofs]
+    qvel[leg_dofs] = np.linalg.solve(planar[:, leg_dofs], -rest)
 
 
 class VirtualLeg:

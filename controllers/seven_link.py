@@ -51,7 +51,7 @@ from .laws import (
     swing_angle_pd,
     vbla_touchdown_angle,
 )
-from .legs import VirtualLeg
+from .legs import VirtualLeg, hold_point_still, set_root_swing_rates
 from .mapping import OperationalSpaceMapping, check_mapping
 
 __all__ = [
@@ -528,22 +528,15 @@ def set_initial_state(model: mujoco.MjModel, data: mujoco.MjData,
     lowest = min(float(data.geom_xpos[model.geom(f"{stance}_{part}").id, 2])
                  for part in ("heel", "toe"))
     qpos[qadr["rootz"]] += ground_height + radius - lowest
-    qvel = data.qvel
-    qvel[model.joint("rootx").dofadr[0]] = speed
-    qvel[model.joint("rootz").dofadr[0]] = vz
-    qvel[model.joint("rooty").dofadr[0]] = pitch_rate
-    qvel[model.joint(f"{swing}_hip").dofadr[0]] = swing_hip_rate
-    qvel[model.joint(f"{swing}_knee").dofadr[0]] = swing_knee_rate
+    set_root_swing_rates(model, data, swing, speed, vz, pitch_rate, swing_hip_rate,
+                         swing_knee_rate)
     mujoco.mj_forward(model, data)
     # Stance joint rates that keep the stance ankle still: J_leg qdot_leg = -J_rest qdot_rest,
     # and an ankle rate that keeps the foot flat.
-    jac = np.zeros((3, model.nv))
-    mujoco.mj_jacSite(model, data, jac, None, model.site(f"{stance}_ankle").id)
     leg_dofs = [int(model.joint(f"{stance}_{j}").dofadr[0]) for j in _LEG_JOINTS]
-    planar = jac[[0, 2]]
-    rest = planar @ qvel - planar[:, leg_dofs] @ qvel[leg_dofs]
-    qvel[leg_dofs] = np.linalg.solve(planar[:, leg_dofs], -rest)
+    hold_point_still(model, data, f"{stance}_ankle", leg_dofs)
     ankle_dof = int(model.joint(f"{stance}_ankle").dofadr[0])
+    qvel = data.qvel
     qvel[ankle_dof] = -(pitch_rate + qvel[leg_dofs[0]] + qvel[leg_dofs[1]])
     mujoco.mj_forward(model, data)
     return stance
