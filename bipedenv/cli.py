@@ -11,9 +11,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-# Headless default before mujoco loads its GL backend (``bipedenv`` sets it too).
-if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
-    os.environ["MUJOCO_GL"] = "egl"
+# The headless MUJOCO_GL default is set by ``bipedenv/__init__.py``, imported before this module.
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 DEMO_SECONDS = 20.0
