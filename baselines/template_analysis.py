@@ -107,6 +107,19 @@ def walks_without_flight(res: SimResult, t_end: float) -> bool:
     return bool(keeps_walking(res, t_end) and res.n_flights(after=t_end - 5.0) == 0)
 
 
+def run_summary(res: SimResult, t_end: float = 20.0) -> dict:
+    """Outcome of one run: walking / falling, flights, where and why it stopped, VLO count."""
+    return {
+        "survived": keeps_walking(res, t_end),
+        "no_fall": not res.fell,
+        "walking_without_flight": walks_without_flight(res, t_end),
+        "n_flights": res.n_flights(),
+        "t_end": res.t_end,
+        "reason": res.reason,
+        "n_vlo": len(res.vlo),
+    }
+
+
 def _sweep_entry(key: str, values: list, runs_: list[SimResult]) -> dict:
     ok = [keeps_walking(r, 20.0) for r in runs_]
     no_fl = [walks_without_flight(r, 20.0) for r in runs_]
@@ -232,13 +245,7 @@ def push_section(gait: PeriodicGait, quick: bool) -> tuple[dict, dict[str, SimRe
                 }
             )
         out["runs"][name] = {
-            "survived": keeps_walking(res, 20.0),
-            "no_fall": not res.fell,
-            "walking_without_flight": walks_without_flight(res, 20.0),
-            "n_flights": res.n_flights(),
-            "t_end": res.t_end,
-            "reason": res.reason,
-            "n_vlo": len(res.vlo),
+            **run_summary(res),
             "after_push": per_push,
             "final_vlo_error": errs[-1][1] if errs else None,
         }
@@ -302,13 +309,7 @@ def fdc_section(gait: PeriodicGait, quick: bool) -> tuple[dict, dict[str, SimRes
         results[name] = res
         late = res.X[res.t > 15.0]
         out["runs"][name] = {
-            "survived": keeps_walking(res, 20.0),
-            "no_fall": not res.fell,
-            "walking_without_flight": walks_without_flight(res, 20.0),
-            "n_flights": res.n_flights(),
-            "t_end": res.t_end,
-            "reason": res.reason,
-            "n_vlo": len(res.vlo),
+            **run_summary(res),
             "pitch_range_deg": [
                 float(np.degrees(res.X[:, 2].min())),
                 float(np.degrees(res.X[:, 2].max())),
