@@ -64,6 +64,26 @@ def _chain_table(model: mujoco.MjModel, legs: list[VirtualLeg]) -> tuple[np.ndar
     return table, counts, rows
 
 
+def _fill_state(st: ControllerState, fv: np.ndarray, stance: str | None, double_support: bool,
+                steps: int) -> None:
+    """The :class:`ControllerState` fields both kernels keep at the same places."""
+    st.time = float(fv[K.F5_TIME])
+    st.stance = stance
+    st.double_support = double_support
+    st.steps = steps
+    st.touchdown_angle = float(fv[K.F5_ALPHA_D])
+    st.pitch = float(fv[K.F5_PITCH])
+    st.pitch_rate = float(fv[K.F5_PITCH_RATE])
+    st.com_vx = float(fv[K.F5_VX])
+    st.com_vz = float(fv[K.F5_VZ])
+
+# The shared buffer fields (_new_iv, _fill_state) sit at the same indices for both robots.
+assert (K.I5_TRUNK, K.I5_PITCH_QPOS, K.I5_PITCH_DOF, K.I5_HIP_SITE) == (
+    K.I7_TRUNK, K.I7_PITCH_QPOS, K.I7_PITCH_DOF, K.I7_HIP_SITE)
+assert (K.F5_TIME, K.F5_ALPHA_D, K.F5_PITCH, K.F5_PITCH_RATE, K.F5_VX, K.F5_VZ) == (
+    K.F7_TIME, K.F7_ALPHA_D, K.F7_PITCH, K.F7_PITCH_RATE, K.F7_VX, K.F7_VZ)
+
+
 class _FastMixin(ABC):
     """Binding to ``MjData``, lazy logging and pickling shared by both fast controllers."""
 
@@ -72,6 +92,9 @@ class _FastMixin(ABC):
     _args: tuple[np.ndarray, ...]
     _dirty: bool
     _state: ControllerState
+    _iv: np.ndarray
+    _fv: np.ndarray
+    _step: Any  # the robot's numba kernel (a staticmethod)
 
     @property
     def state(self) -> ControllerState:
@@ -89,6 +112,32 @@ class _FastMixin(ABC):
     @abstractmethod
     def _sync(self) -> None:
         """Copy the kernel's buffers into :attr:`state` (each robot's class defines it)."""
+
+    def _pre_init(self, mapping: str) -> None:
+        """Before the base ``__init__``: check ``mapping``; an empty ``_iv`` tells ``reset()``
+        (called by the base) that the kernel buffers are not built yet."""
+        if mapping != "jt":
+            raise ValueError(f"the fast implementation has the 'jt' mapping only, got "
+                             f"{mapping!r} (use implementation='python')")
+        self._iv = np.zeros(0, dtype=np.int64)
+        self._dirty = False
+
+    def _new_iv(self, n: int, hip_site: int) -> np.ndarray:
+        """The kernel's integer buffer of ``n`` entries, with the fields both robots share."""
+        iv = np.zeros(n, dtype=np.int64)
+        iv[K.I5_TRUNK] = self.trunk  # type: ignore[attr-defined]
+        iv[K.I5_PITCH_QPOS] = self.pitch_qpos  # type: ignore[attr-defined]
+        iv[K.I5_PITCH_DOF] = self.pitch_dof  # type: ignore[attr-defined]
+        iv[K.I5_HIP_SITE] = hip_site
+        return iv
+
+    def __call__(self, model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
+        if data is not self._data:
+            self._bind(data)
+        mujoco.mj_subtreeVel(model, data)
+        self._step(data.time, *self._args)
+        self._dirty = True
+        return self.ctrl  # type: ignore[attr-defined]
 
     def _bind(self, data: mujoco.MjData) -> None:
         """Flat views of ``data``'s arrays (its buffers never move for the life of ``data``;
@@ -124,21 +173,15 @@ class _FastMixin(ABC):
 class FastFiveLinkController(_FastMixin, FiveLinkController):
     """:class:`~controllers.five_link.FiveLinkController` ("jt" mapping) as one numba kernel."""
 
+    _step = staticmethod(K.five_link_step)
+
     def __init__(self, model: mujoco.MjModel, params: FiveLinkParams | None = None,
                  mapping: str = "jt") -> None:
-        if mapping != "jt":
-            raise ValueError(f"the fast implementation has the 'jt' mapping only, got "
-                             f"{mapping!r} (use implementation='python')")
-        self._iv = np.zeros(0, dtype=np.int64)  # reset() (called by the base) checks for it
-        self._dirty = False
+        self._pre_init(mapping)
         super().__init__(model, params, mapping)
         p = self.params
         rows = self._pack(model, [leg.leg for leg in self.legs])
-        iv = np.zeros(K.I5_N, dtype=np.int64)
-        iv[K.I5_TRUNK] = self.trunk
-        iv[K.I5_PITCH_QPOS] = self.pitch_qpos
-        iv[K.I5_PITCH_DOF] = self.pitch_dof
-        iv[K.I5_HIP_SITE] = self.legs[0].leg.hip_site
+        iv = self._new_iv(K.I5_N, self.legs[0].leg.hip_site)
         iv[K.I5_DEBOUNCE] = p.debounce_steps
         for i, leg in enumerate(self.legs):
             if leg.leg.hip_site != self.legs[0].leg.hip_site:
@@ -182,26 +225,11 @@ class FastFiveLinkController(_FastMixin, FiveLinkController):
         self._fv[K.F5_TIME] = 0.0
         self._dirty = False  # the base reset wrote the reset values into the state
 
-    def __call__(self, model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
-        if data is not self._data:
-            self._bind(data)
-        mujoco.mj_subtreeVel(model, data)
-        K.five_link_step(data.time, *self._args)
-        self._dirty = True
-        return self.ctrl
-
     def _sync(self) -> None:
         iv, fv, lg = self._iv, self._fv, self._log
         st = self._state
-        st.time = float(fv[K.F5_TIME])
-        st.stance = SIDES[int(iv[K.I5_STANCE])] if iv[K.I5_STARTED] else None
-        st.double_support = bool(iv[K.I5_DOUBLE])
-        st.steps = int(iv[K.I5_STEPS])
-        st.touchdown_angle = float(fv[K.F5_ALPHA_D])
-        st.pitch = float(fv[K.F5_PITCH])
-        st.pitch_rate = float(fv[K.F5_PITCH_RATE])
-        st.com_vx = float(fv[K.F5_VX])
-        st.com_vz = float(fv[K.F5_VZ])
+        _fill_state(st, fv, SIDES[int(iv[K.I5_STANCE])] if iv[K.I5_STARTED] else None,
+                    bool(iv[K.I5_DOUBLE]), int(iv[K.I5_STEPS]))
         for i, side in enumerate(SIDES):
             _fill_log(st.legs[side], lg, i)
             st.legs[side].mode = _FIVE_LINK_MODES[int(lg[i * K.LOG_N + K.LG_MODE])]
@@ -211,23 +239,17 @@ class FastSevenLinkController(_FastMixin, SevenLinkController):
     """:class:`~controllers.seven_link.SevenLinkController` ("jt" mapping) with its gait FSM
     as one numba kernel."""
 
+    _step = staticmethod(K.seven_link_step)
+
     def __init__(self, model: mujoco.MjModel, params: SevenLinkParams | None = None,
                  mapping: str = "jt") -> None:
-        if mapping != "jt":
-            raise ValueError(f"the fast implementation has the 'jt' mapping only, got "
-                             f"{mapping!r} (use implementation='python')")
-        self._iv = np.zeros(0, dtype=np.int64)  # reset() (called by the base) checks for it
-        self._dirty = False
+        self._pre_init(mapping)
         super().__init__(model, params, mapping)
         p = self.params
         fp = p.fsm
         debounce = self.fsm.legs[0].heel  # the FSM's own step counts (same for heel and toe)
         rows = self._pack(model, [leg.leg for leg in self.legs])
-        iv = np.zeros(K.I7_N, dtype=np.int64)
-        iv[K.I7_TRUNK] = self.trunk
-        iv[K.I7_PITCH_QPOS] = self.pitch_qpos
-        iv[K.I7_PITCH_DOF] = self.pitch_dof
-        iv[K.I7_HIP_SITE] = self.hip_site
+        iv = self._new_iv(K.I7_N, self.hip_site)
         iv[K.I7_ON_STEPS] = debounce.on_steps
         iv[K.I7_OFF_STEPS] = debounce.off_steps
         iv[K.I7_HAS_PRELOAD] = p.stance_preload is not None
@@ -272,14 +294,6 @@ class FastSevenLinkController(_FastMixin, SevenLinkController):
             self._fv[K.F7_LEG0 + i * K.F7_LEG_N + K.S7_REST] = self.params.rest_length
         self._dirty = False  # the base reset wrote the reset values into the state
 
-    def __call__(self, model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
-        if data is not self._data:
-            self._bind(data)
-        mujoco.mj_subtreeVel(model, data)
-        K.seven_link_step(data.time, *self._args)
-        self._dirty = True
-        return self.ctrl
-
     def _phases(self) -> tuple[Phase, Phase]:
         iv = self._iv
         return (_PHASES[int(iv[K.I7_LEG0 + K.L7_PHASE])],
@@ -309,15 +323,8 @@ class FastSevenLinkController(_FastMixin, SevenLinkController):
         if pa in (Phase.SWING, Phase.LIFT_OFF, Phase.LOADING):
             s = thesis_state(pa, pb)
         st.thesis_state = s if s else thesis_state(pb, pa)  # type: ignore[attr-defined]
-        st.time = float(fv[K.F7_TIME])
-        st.stance = None if stance is None else SIDES[stance]
-        st.double_support = Phase.TRAILING in (pa, pb)
-        st.steps = int(iv[K.I7_TOUCHDOWNS])
-        st.touchdown_angle = float(fv[K.F7_ALPHA_D])
-        st.pitch = float(fv[K.F7_PITCH])
-        st.pitch_rate = float(fv[K.F7_PITCH_RATE])
-        st.com_vx = float(fv[K.F7_VX])
-        st.com_vz = float(fv[K.F7_VZ])
+        _fill_state(st, fv, None if stance is None else SIDES[stance],
+                    Phase.TRAILING in (pa, pb), int(iv[K.I7_TOUCHDOWNS]))
         for i, (side, phase) in enumerate(zip(SIDES, (pa, pb), strict=True)):
             log = st.legs[side]
             o = i * K.LOG_N
