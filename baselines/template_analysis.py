@@ -38,6 +38,7 @@ from bipedenv.controllers.btslip import (  # noqa: E402
     find_periodic_gait,
     leg_geometry,
     nontrivial_eigenvalues,
+    periodic_step,
     return_map_jacobian,
     simulate,
     state_to_vlo,
@@ -471,17 +472,7 @@ def make_figures(
 
     # periodic gait
     p = gait.params
-    res = simulate(
-        p,
-        VPPController(p, gait.vpp),
-        vlo_to_state(gait.S, p),
-        [(0, 0.0, 0.0)],
-        t_end=5.0,
-        stop="vlo",
-        rtol=1e-10,
-        atol=1e-12,
-        max_step=0.002,
-    )
+    res = periodic_step(gait, rtol=1e-10, atol=1e-12, max_step=0.002)
     fig, axs = plt.subplots(3, 1, figsize=(6, 6), sharex=True)
     axs[0].plot(res.t, res.X[:, 1])
     axs[0].set(ylabel="y [m]", title="Periodic VPP gait, one step VLO -> VLO")

@@ -29,7 +29,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -50,6 +50,8 @@ __all__ = [
     "SimResult",
     "EventRecord",
     "simulate",
+    "simulate_from_vlo",
+    "periodic_step",
     "vlo_to_state",
     "state_to_vlo",
     "energy",
@@ -720,6 +722,30 @@ def simulate(
 
 MAP_RTOL = 1e-12
 MAP_ATOL = 1e-13
+
+
+def simulate_from_vlo(
+    S: Sequence[float], params: BTSLIPParams, controller: Controller, **kw: Any
+) -> SimResult:
+    """``simulate`` from the VLO state ``S`` on stance leg 0 with its foot at the origin."""
+    return simulate(params, controller, vlo_to_state(S, params), [(0, 0.0, 0.0)], **kw)
+
+
+def periodic_step(
+    gait: PeriodicGait, *, rtol: float, atol: float = 1e-12, max_step: float = 0.002
+) -> SimResult:
+    """One recorded VLO -> VLO step of the periodic VPP gait ``gait`` (its own VPP parameters)."""
+    p = gait.params
+    return simulate_from_vlo(
+        gait.S,
+        p,
+        VPPController(p, gait.vpp),
+        t_end=5.0,
+        stop="vlo",
+        rtol=rtol,
+        atol=atol,
+        max_step=max_step,
+    )
 
 
 class MapFailure(RuntimeError):

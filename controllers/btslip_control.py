@@ -30,6 +30,7 @@ from .btslip import (
     PeriodicGait,
     VPPController,
     parameter_jacobian,
+    periodic_step,
     return_map_jacobian,
     simulate,
     state_to_vlo,
@@ -183,18 +184,7 @@ class GaitReference:
     """``ybar(s)``, ``xdotbar(s)`` and their s-derivatives, periodic over one step."""
 
     def __init__(self, gait: PeriodicGait, dt: float = 0.002) -> None:
-        p = gait.params
-        res = simulate(
-            p,
-            VPPController(p, gait.vpp),
-            vlo_to_state(gait.S, p),
-            [(0, 0.0, 0.0)],
-            t_end=5.0,
-            stop="vlo",
-            rtol=1e-11,
-            atol=1e-12,
-            max_step=dt,
-        )
+        res = periodic_step(gait, rtol=1e-11, atol=1e-12, max_step=dt)
         if res.reason != "stop":
             raise RuntimeError(f"the periodic gait does not complete a step: {res.reason}")
         s = res.X[:, 0] - res.X[0, 0]
