@@ -29,6 +29,7 @@ from bipedenv.controllers.btslip import (
     poincare_map,
     return_map_jacobian,
     simulate,
+    simulate_from_vlo,
     tan_beta_vpp,
     vlo_to_state,
 )
@@ -102,16 +103,8 @@ def test_passive_spring_mass_conserves_energy_over_a_stride(gait: PeriodicGait) 
 
 
 def test_events_in_order_and_feet_fixed(gait: PeriodicGait) -> None:
-    res = simulate(
-        P18,
-        VPPController(P18),
-        vlo_to_state(gait.S, P18),
-        [(0, 0.0, 0.0)],
-        t_end=5.0,
-        stop="vlo",
-        n_stop=4,
-        rtol=1e-9,
-        atol=1e-11,
+    res = simulate_from_vlo(
+        gait.S, P18, VPPController(P18), t_end=5.0, stop="vlo", n_stop=4, rtol=1e-9, atol=1e-11
     )
     assert res.reason == "stop" and not res.fell
     ev = [e for e in res.events if e.kind in ("touchdown", "takeoff", "vlo")]
@@ -150,11 +143,10 @@ def _set_start(res: SimResult, n_set: int) -> float:
 def test_touchdown_is_a_downward_crossing_only(gait: PeriodicGait) -> None:
     # in the symmetric gait the trailing leg lifts off exactly at touchdown height; an event that
     # also fired on upward crossings would land the swing leg at once
-    res = simulate(
+    res = simulate_from_vlo(
+        gait.S,
         P18,
         VPPController(P18),
-        vlo_to_state(gait.S, P18),
-        [(0, 0.0, 0.0)],
         t_end=2.0,
         stop="touchdown",
         n_stop=2,
