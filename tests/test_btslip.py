@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from bipedenv.controllers.btslip import (
     BTSLIPParams,
+    Controller,
     FDCController,
     FDCParams,
     PassiveController,
@@ -58,47 +59,28 @@ def jacobians(gait: PeriodicGait) -> tuple[np.ndarray, np.ndarray]:
 # ---------------------------------------------------------------------------------- model
 
 
-def test_passive_spring_mass_conserves_energy_over_a_stride(gait: PeriodicGait) -> None:
-    X0 = vlo_to_state(gait.S, P18)
-    res = simulate(
-        P18,
-        PassiveController(P18),
-        X0,
-        [(0, 0.0, 0.0)],
-        t_end=2.0,
-        stop="vlo",
-        rtol=1e-11,
-        atol=1e-12,
-        max_step=0.005,
+def _stride_energy(gait: PeriodicGait, ctrl: Controller) -> tuple[SimResult, np.ndarray]:
+    """One VLO -> VLO stride from the periodic gait's VLO with ``ctrl``, and E along it."""
+    res = simulate_from_vlo(
+        gait.S, P18, ctrl, t_end=2.0, stop="vlo", rtol=1e-11, atol=1e-12, max_step=0.005
     )
-    assert res.reason == "stop"
-    kinds = [e.kind for e in res.events if e.kind != "ds_mid"]
-    assert kinds[:2] == ["touchdown", "takeoff"]  # a full stride with double support
     E = np.array(
         [
             energy(X, [(xf, yf) for _, xf, yf in res.stance_sets[sg]], P18)
             for X, sg in zip(res.X, res.seg, strict=True)
         ]
     )
+    return res, E
+
+
+def test_passive_spring_mass_conserves_energy_over_a_stride(gait: PeriodicGait) -> None:
+    res, E = _stride_energy(gait, PassiveController(P18))
+    assert res.reason == "stop"
+    kinds = [e.kind for e in res.events if e.kind != "ds_mid"]
+    assert kinds[:2] == ["touchdown", "takeoff"]  # a full stride with double support
     assert np.max(np.abs(E - E[0])) / E[0] < 1e-6
     # the hip torque is what breaks conservation: the VPP law does work on the trunk
-    res_v = simulate(
-        P18,
-        VPPController(P18),
-        X0,
-        [(0, 0.0, 0.0)],
-        t_end=2.0,
-        stop="vlo",
-        rtol=1e-11,
-        atol=1e-12,
-        max_step=0.005,
-    )
-    Ev = np.array(
-        [
-            energy(X, [(xf, yf) for _, xf, yf in res_v.stance_sets[sg]], P18)
-            for X, sg in zip(res_v.X, res_v.seg, strict=True)
-        ]
-    )
+    _, Ev = _stride_energy(gait, VPPController(P18))
     assert np.max(np.abs(Ev - Ev[0])) / Ev[0] > 1e-4
 
 
