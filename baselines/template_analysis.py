@@ -250,10 +250,11 @@ def push_section(gait: PeriodicGait, quick: bool) -> tuple[dict, dict[str, SimRe
             "after_push": per_push,
             "final_vlo_error": errs[-1][1] if errs else None,
         }
+    sweep_names = ("vpp", "combined", "combined_fl_map") if not quick else ("vpp", "combined")
     # how much the result depends on where in the step the pushes land
     offsets = np.arange(0.0, 0.41, 0.05) if not quick else np.array([0.2])
     sweep = {}
-    for name in ("vpp", "combined", "combined_fl_map") if not quick else ("vpp", "combined"):
+    for name in sweep_names:
         runs_ = [
             run(
                 p,
@@ -272,7 +273,7 @@ def push_section(gait: PeriodicGait, quick: bool) -> tuple[dict, dict[str, SimRe
     # thesis Fig. "height_change": the combined controller on rough ground (<= 2 cm) to ~15 s
     seeds = [0, 1, 2, 3, 4] if not quick else [0]
     rough: dict = {"h_max": ROUGH_H, "x_range": [1.0, ROUGH_X_END_COMBINED], "seeds": seeds}
-    for name in ("vpp", "combined", "combined_fl_map") if not quick else ("vpp", "combined"):
+    for name in sweep_names:
         runs_ = [
             run(
                 p,
