@@ -154,6 +154,37 @@ def _jt_clip(leg: int, radial: float, tau_alpha: float, geo: np.ndarray, act0: i
         ctrl[a] = lo if tau < lo else hi if tau > hi else tau
 
 
+@njit(cache=True, inline="always")
+def _log_leg(log: np.ndarray, o: int, length: float, angle: float, length_rate: float,
+             angle_rate: float, target: float, radial: float, tangential: float,
+             beta: float) -> None:
+    """The per-leg log fields both robots share, at offset ``o``."""
+    ca = math.cos(angle)
+    sa = math.sin(angle)
+    log[o + LG_LEN] = length
+    log[o + LG_ANG] = angle
+    log[o + LG_LR] = length_rate
+    log[o + LG_AR] = angle_rate
+    log[o + LG_TARGET] = target
+    log[o + LG_FR] = radial
+    log[o + LG_FT] = tangential
+    log[o + LG_FX] = radial * ca - tangential * sa
+    log[o + LG_FZ] = radial * sa + tangential * ca
+    log[o + LG_BETA] = beta
+
+
+@njit(cache=True, inline="always")
+def _store_globals(fv: np.ndarray, t: float, alpha_d: float, pitch: float, pitch_rate: float,
+                   vx: float, vz: float) -> None:
+    """The float-state globals, at the same indices for both robots (F5_* == F7_*)."""
+    fv[F5_TIME] = t
+    fv[F5_ALPHA_D] = alpha_d
+    fv[F5_PITCH] = pitch
+    fv[F5_PITCH_RATE] = pitch_rate
+    fv[F5_VX] = vx
+    fv[F5_VZ] = vz
+
+
 # ================================ 5-link ========================================================
 # int config / state (int64)
 (I5_TRUNK, I5_PITCH_QPOS, I5_PITCH_DOF, I5_HIP_SITE, I5_STARTED, I5_STANCE, I5_STEPS,
@@ -345,29 +376,14 @@ def five_link_step(t: float, qpos: np.ndarray, qvel: np.ndarray, sensordata: np.
             radial = k * (target - length) - kd * length_rate
             tau_alpha = p[P5_CSW] * (alpha_d - angle) - p[P5_DSW] * angle_rate
             tangential = tau_alpha / length
-        ca = math.cos(angle)
-        sa = math.sin(angle)
         o = i * LOG_N
         log[o + LG_MODE] = mode
         log[o + LG_CONTACT] = iv[b + L5_CONTACT]
-        log[o + LG_LEN] = length
-        log[o + LG_ANG] = angle
-        log[o + LG_LR] = length_rate
-        log[o + LG_AR] = angle_rate
-        log[o + LG_TARGET] = target
-        log[o + LG_FR] = radial
-        log[o + LG_FT] = tangential
-        log[o + LG_FX] = radial * ca - tangential * sa
-        log[o + LG_FZ] = radial * sa + tangential * ca
-        log[o + LG_BETA] = beta
+        _log_leg(log, o, length, angle, length_rate, angle_rate, target, radial, tangential,
+                 beta)
         _jt_clip(i, radial, tangential * length, geo, iv[b + L5_ACT0], iv[b + L5_ACT1],
                  ctrlrange, ctrl)
-    fv[F5_TIME] = t
-    fv[F5_ALPHA_D] = alpha_d
-    fv[F5_PITCH] = pitch
-    fv[F5_PITCH_RATE] = pitch_rate
-    fv[F5_VX] = vx
-    fv[F5_VZ] = vz
+    _store_globals(fv, t, alpha_d, pitch, pitch_rate, vx, vz)
 
 
 # ================================ 7-link ========================================================
@@ -395,6 +411,8 @@ P7_N = 27
 # float state (float64): globals then per leg (rest, phase_time, swing_time)
 F7_TIME, F7_ALPHA_D, F7_PITCH, F7_PITCH_RATE, F7_VX, F7_VZ = range(6)
 F7_LEG0 = 6
+assert (F7_TIME, F7_ALPHA_D, F7_PITCH, F7_PITCH_RATE, F7_VX, F7_VZ) == (
+    F5_TIME, F5_ALPHA_D, F5_PITCH, F5_PITCH_RATE, F5_VX, F5_VZ)  # _store_globals
 F7_LEG_N = 3
 S7_REST, S7_PHASE_TIME, S7_SWING_TIME = range(3)
 F7_N = F7_LEG0 + 2 * F7_LEG_N
@@ -607,24 +625,14 @@ def seven_link_step(t: float, qpos: np.ndarray, qvel: np.ndarray, sensordata: np
             tau_alpha = p[P7_CSW] * (alpha_d - angle) - p[P7_DSW] * angle_rate
             tangential = tau_alpha / length
             ankle = -k_a * (q_a - p[P7_SWING_ANKLE]) - d_a * qd_a
-        ca = math.cos(angle)
-        sa = math.sin(angle)
         o = i * LOG_N
         log[o + LG_MODE] = phase
         log[o + LG_HEEL] = iv[b + L7_HEEL]
         log[o + LG_TOE] = iv[b + L7_TOE]
         log[o + LG_FOOT] = iv[b + L7_FOOT]
         log[o + LG_CONTACT] = 1.0 if (iv[b + L7_HEEL] != 0 or iv[b + L7_TOE] != 0) else 0.0
-        log[o + LG_LEN] = length
-        log[o + LG_ANG] = angle
-        log[o + LG_LR] = length_rate
-        log[o + LG_AR] = angle_rate
-        log[o + LG_TARGET] = target
-        log[o + LG_FR] = radial
-        log[o + LG_FT] = tangential
-        log[o + LG_FX] = radial * ca - tangential * sa
-        log[o + LG_FZ] = radial * sa + tangential * ca
-        log[o + LG_BETA] = beta
+        _log_leg(log, o, length, angle, length_rate, angle_rate, target, radial, tangential,
+                 beta)
         log[o + LG_ANKLE] = ankle
         _jt_clip(i, radial, tangential * length, geo, iv[b + L7_ACT0], iv[b + L7_ACT1],
                  ctrlrange, ctrl)
@@ -632,9 +640,4 @@ def seven_link_step(t: float, qpos: np.ndarray, qvel: np.ndarray, sensordata: np
         lo = ctrlrange[2 * a]
         hi = ctrlrange[2 * a + 1]
         ctrl[a] = lo if ankle < lo else hi if ankle > hi else ankle
-    fv[F7_TIME] = t
-    fv[F7_ALPHA_D] = alpha_d
-    fv[F7_PITCH] = pitch
-    fv[F7_PITCH_RATE] = pitch_rate
-    fv[F7_VX] = vx
-    fv[F7_VZ] = vz
+    _store_globals(fv, t, alpha_d, pitch, pitch_rate, vx, vz)
