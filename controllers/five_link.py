@@ -43,7 +43,7 @@ from .laws import (
     swing_angle_pd,
     vbla_touchdown_angle,
 )
-from .legs import VirtualLeg, hold_point_still, set_root_swing_rates
+from .legs import VirtualLeg, actuator_of, hold_point_still, set_root_swing_rates
 from .mapping import OperationalSpaceMapping, check_mapping
 
 __all__ = ["FiveLinkController", "FiveLinkParams", "set_initial_state"]
@@ -183,7 +183,7 @@ class FiveLinkController:
         for side in SIDES:
             joints = [f"{side}_{j}" for j in _LEG_JOINTS]
             leg = VirtualLeg(model, "hip", f"{side}_foot", joints)
-            act_ids = [_actuator_of(model, j) for j in joints]
+            act_ids = [actuator_of(model, j) for j in joints]
             lo = [float(model.actuator_ctrlrange[a, 0]) for a in act_ids]
             hi = [float(model.actuator_ctrlrange[a, 1]) for a in act_ids]
             touch = model.sensor(f"{side}_foot_touch")
@@ -392,16 +392,6 @@ class FiveLinkController:
         leg.since = t
         leg.extended = False
         leg.scuffed = False
-
-
-def _actuator_of(model: mujoco.MjModel, joint: str) -> int:
-    """Id of the actuator driving ``joint`` (resolved once, by the joint it transmits to)."""
-    jid = model.joint(joint).id
-    for a in range(model.nu):
-        if (int(model.actuator_trntype[a]) == mujoco.mjtTrn.mjTRN_JOINT
-                and int(model.actuator_trnid[a, 0]) == jid):
-            return a
-    raise ValueError(f"no actuator drives joint {joint!r}")
 
 
 # --- initial state -------------------------------------------------------------------------------

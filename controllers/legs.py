@@ -25,7 +25,9 @@ from collections.abc import Sequence
 import mujoco
 import numpy as np
 
-__all__ = ["VirtualLeg", "chain_dofs", "hold_point_still", "set_root_swing_rates"]
+__all__ = [
+    "VirtualLeg", "actuator_of", "chain_dofs", "hold_point_still", "set_root_swing_rates",
+]
 
 # Rows of a MuJoCo 3xnv translational Jacobian in the sagittal plane.
 _X, _Z = 0, 2
@@ -170,3 +172,13 @@ class VirtualLeg:
         """``d(p_hip - p_end)/dq`` in the sagittal plane, shape (2, nv) (a new array; after
         :meth:`update`)."""
         return self.jac[[_X, _Z]]
+
+
+def actuator_of(model: mujoco.MjModel, joint: str) -> int:
+    """Id of the actuator driving ``joint`` (resolved once, by the joint it transmits to)."""
+    jid = model.joint(joint).id
+    for a in range(model.nu):
+        if (int(model.actuator_trntype[a]) == mujoco.mjtTrn.mjTRN_JOINT
+                and int(model.actuator_trnid[a, 0]) == jid):
+            return a
+    raise ValueError(f"no actuator drives joint {joint!r}")

@@ -51,7 +51,7 @@ from .laws import (
     swing_angle_pd,
     vbla_touchdown_angle,
 )
-from .legs import VirtualLeg, hold_point_still, set_root_swing_rates
+from .legs import VirtualLeg, actuator_of, hold_point_still, set_root_swing_rates
 from .mapping import OperationalSpaceMapping, check_mapping
 
 __all__ = [
@@ -175,10 +175,10 @@ class _Leg:
         ankle = model.joint(f"{side}_ankle")
         self.ankle_qpos = int(ankle.qposadr[0])
         self.ankle_dof = int(ankle.dofadr[0])
-        self.act_ids = [_actuator_of(model, j) for j in joints]
+        self.act_ids = [actuator_of(model, j) for j in joints]
         self.lo = [float(model.actuator_ctrlrange[a, 0]) for a in self.act_ids]
         self.hi = [float(model.actuator_ctrlrange[a, 1]) for a in self.act_ids]
-        self.ankle_act = _actuator_of(model, f"{side}_ankle")
+        self.ankle_act = actuator_of(model, f"{side}_ankle")
         self.ankle_lo = float(model.actuator_ctrlrange[self.ankle_act, 0])
         self.ankle_hi = float(model.actuator_ctrlrange[self.ankle_act, 1])
         self.rest = 0.0  # stance rest length of this support phase
@@ -417,16 +417,6 @@ class SevenLinkController:
             for a, lo, hi in zip(leg.act_ids, leg.lo, leg.hi, strict=True):
                 self.ctrl[a] = min(max(taus[i], lo), hi)
                 i += 1
-
-
-def _actuator_of(model: mujoco.MjModel, joint: str) -> int:
-    """Id of the actuator driving ``joint`` (resolved once, by the joint it transmits to)."""
-    jid = model.joint(joint).id
-    for a in range(model.nu):
-        if (int(model.actuator_trntype[a]) == mujoco.mjtTrn.mjTRN_JOINT
-                and int(model.actuator_trnid[a, 0]) == jid):
-            return a
-    raise ValueError(f"no actuator drives joint {joint!r}")
 
 
 # --- initial state -------------------------------------------------------------------------------
