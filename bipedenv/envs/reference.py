@@ -35,7 +35,7 @@ def phase_names(robot: str) -> tuple[str, ...]:
 
 
 class Reference:
-    """The reference controller of ``biped``; ``__call__`` returns a copy of its controls."""
+    """The reference controller of ``biped``; ``compute`` writes its controls into a buffer."""
 
     def __init__(self, biped: BipedModel, params: Any = None, mapping: str = "jt") -> None:
         self.biped = biped
@@ -57,11 +57,6 @@ class Reference:
         ctrl = np.array(probe(model, data), dtype=np.float64)
         self._phases = self._read_phases(probe)
         return ctrl
-
-    def __call__(self, model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
-        out = np.empty(model.nu)
-        self.compute(model, data, out)
-        return out
 
     def compute(self, model: mujoco.MjModel, data: mujoco.MjData, out: np.ndarray) -> None:
         """One controller step, its controls written into ``out`` (no allocation)."""
