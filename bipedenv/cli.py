@@ -275,6 +275,12 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_bench_speed(args: argparse.Namespace) -> int:
+    from bipedenv import throughput
+
+    return throughput.run(args)
+
+
 def _cmd_train(args: argparse.Namespace) -> int:
     from bipedenv.training import train
 
@@ -384,6 +390,15 @@ def build_parser() -> argparse.ArgumentParser:
     be.add_argument("--max-steps", type=int, default=BENCH_STEPS,
                     help="episode length in env steps (100 per second)")
     be.set_defaults(func=_cmd_bench)
+
+    sp = sub.add_parser("bench-speed", help="env throughput vs raw mj_step and Walker2d-v5",
+                        description="Env, controller, vector-env and mujoco.rollout rates in "
+                        "one run, as ratios to raw mj_step on the same model; ends with the "
+                        "throughput targets, met or not.")
+    from bipedenv.throughput import add_arguments as speed_arguments
+
+    speed_arguments(sp)
+    sp.set_defaults(func=_cmd_bench_speed)
 
     tr = sub.add_parser("train", help="train PPO/SAC, residual on the reference or raw torque",
                         description="Hyperparameters from bipedenv/hyperparams/{algo}.yml by env "

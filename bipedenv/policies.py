@@ -29,7 +29,8 @@ class ReferencePolicy:
             raise ValueError(f"ReferencePolicy needs a bipedenv env, got {type(unwrapped)!r}")
         if not unwrapped.reference_in_loop:
             raise ValueError("ReferencePolicy needs the reference controller in the env's loop; "
-                             "make the env with reference_in_loop=True (the default)")
+                             "make the env with reference_in_loop=True (the default in residual "
+                             "mode only)")
         self.env: BipedEnv = unwrapped
 
     def predict(

@@ -17,6 +17,7 @@ COMMANDS = {
     "bench": "--ray-address",
     "train": "--algo",
     "curves": "--runs",
+    "bench-speed": "--skip-vector",
 }
 
 

@@ -72,8 +72,10 @@ def test_gymnasium_and_sb3_checkers_pass_without_warnings(env_id: str, mode: str
     assert [str(w.message) for w in caught] == []
 
 
-def _documented_names(robot: str, mode: str, scan: int, with_x: bool) -> list[str]:
-    """Observation names from the docstring's table, filtered by its Present column.
+def _documented_names(robot: str, mode: str, scan: int, with_x: bool,
+                      in_loop: bool) -> list[str]:
+    """Observation names from the docstring's table, filtered by its Present column (a
+    comma-separated list: all of its conditions).
 
     ``{joint}`` rows repeat over the joints; a run of ``{side}`` rows of one kind (contacts,
     phases) repeats per side, all of the run for the left side, then for the right.
@@ -87,7 +89,8 @@ def _documented_names(robot: str, mode: str, scan: int, with_x: bool) -> list[st
     joints, sides = env.biped.info.actuated_joints, env.biped.info.sides
     env.close()
     present = {"always": True, robot: True, mode: True, "terrain_scan_points": scan > 0,
-               "exclude_x_position=False": with_x}
+               "exclude_x_position=False": with_x, "reference_in_loop": in_loop}
+    known = {*present, "seven_link", "five_link", "torque", "residual"}
     names: list[str] = []
     run: list[str] = []
     run_kind = ""
@@ -99,8 +102,9 @@ def _documented_names(robot: str, mode: str, scan: int, with_x: bool) -> list[st
     for row in rows[2:]:
         name, _, unit, when = (c.strip() for c in row.strip("|").split("|"))
         assert unit, f"row {name} has no unit"
-        assert when in present or when in ("seven_link", "five_link", "torque", "residual"), when
-        if not present.get(when, False):
+        conditions = [c.strip() for c in when.split(",")]
+        assert set(conditions) <= known, when
+        if not all(present.get(c, False) for c in conditions):
             continue
         kind = "contact" if name.endswith("_contact") else "phase"
         if not name.startswith("{side}") or kind != run_kind:
@@ -119,15 +123,18 @@ def _documented_names(robot: str, mode: str, scan: int, with_x: bool) -> list[st
 
 
 @pytest.mark.parametrize("robot", ["seven_link", "five_link"])
-@pytest.mark.parametrize("mode", MODES)
+@pytest.mark.parametrize(("mode", "in_loop"),
+                         [("torque", None), ("torque", True), ("residual", None)])
 @pytest.mark.parametrize(("scan", "with_x"), [(0, False), (3, True)])
 def test_observation_table_in_the_docstring_matches_the_code(
-    robot: str, mode: str, scan: int, with_x: bool
+    robot: str, mode: str, in_loop: bool | None, scan: int, with_x: bool
 ) -> None:
     env = gym.make("BTSLIPWalker-v0", robot=robot, action_mode=mode, terrain_scan_points=scan,
-                   exclude_x_position=not with_x)
+                   exclude_x_position=not with_x, reference_in_loop=in_loop)
     obs, _ = env.reset(seed=0)
-    expected = _documented_names(robot, mode, scan, with_x)
+    # The documented default: the reference is in the loop in residual mode only.
+    expected = _documented_names(robot, mode, scan, with_x,
+                                 in_loop=mode == "residual" if in_loop is None else in_loop)
     assert list(env.unwrapped.observation_names) == expected
     assert obs.shape == env.observation_space.shape == (len(expected),)
     env.close()
@@ -244,6 +251,9 @@ def test_out_of_range_actions_are_clipped() -> None:
         ({"push_body": "head"}, r"head.*trunk"),
         ({"camera_name": "side"}, r"side.*track"),
         ({"terrain": 3}, "terrain must be"),
+        ({"reference_in_loop": False}, r"reference_in_loop=False.*torque"),
+        ({"action_mode": "torque", "reference_in_loop": "yes"},
+         r"reference_in_loop must be None, True or False, got 'yes'"),
     ],
 )
 def test_bad_arguments_raise_listing_the_choices(kwargs: dict, match: str) -> None:

@@ -116,7 +116,8 @@ def test_zero_residual_is_the_reference_controller_bit_for_bit(robot: str) -> No
 
 @pytest.mark.parametrize("robot", ["five_link", "seven_link"])
 def test_reference_policy_walks_in_torque_mode_at_1khz(robot: str) -> None:
-    env = gym.make("BTSLIPWalker-v0", robot=robot, action_mode="torque", frame_skip=1)
+    env = gym.make("BTSLIPWalker-v0", robot=robot, action_mode="torque", frame_skip=1,
+                   reference_in_loop=True)
     policy = ReferencePolicy(env)
     obs, _ = env.reset(seed=3)
     for _ in range(2000):
@@ -124,6 +125,44 @@ def test_reference_policy_walks_in_torque_mode_at_1khz(robot: str) -> None:
         obs, _, terminated, _, info = env.step(action)
         assert not terminated, info["fall"]
     assert info["x_position"] > 0.8
+
+
+@pytest.mark.parametrize("robot", ["five_link", "seven_link"])
+@pytest.mark.parametrize("pushes", [(), ({"time": 0.05, "force": (60.0, 0.0), "duration": 0.1},)])
+def test_default_torque_mode_runs_the_same_physics_without_the_reference(
+    robot: str, pushes: tuple
+) -> None:
+    """Torque mode leaves the reference out by default (one mj_step call per policy step
+    without pushes); with reference_in_loop=True its torques are computed but not applied, so
+    the physics is the same bit for bit and only the phase rows and info differ."""
+    fast = gym.make("BTSLIPWalker-v0", robot=robot, action_mode="torque", pushes=pushes)
+    full = gym.make("BTSLIPWalker-v0", robot=robot, action_mode="torque", pushes=pushes,
+                    reference_in_loop=True)
+    assert not fast.unwrapped.reference_in_loop and full.unwrapped.reference_in_loop
+    names = fast.unwrapped.observation_names
+    assert not any("_phase_" in n for n in names)
+    keep = [full.unwrapped.observation_names.index(n) for n in names]
+    rng = np.random.default_rng(1)
+    (obs_a, _), (obs_b, _) = fast.reset(seed=2), full.reset(seed=2)
+    pushed = []
+    for _ in range(30):
+        action = 0.1 * rng.uniform(-1, 1, fast.action_space.shape)
+        obs_a, r_a, term_a, _, info_a = fast.step(action)
+        obs_b, r_b, term_b, _, info_b = full.step(action)
+        assert np.array_equal(fast.unwrapped.data.qpos, full.unwrapped.data.qpos)
+        assert np.array_equal(fast.unwrapped.data.qvel, full.unwrapped.data.qvel)
+        assert np.array_equal(obs_a, obs_b[keep]) and r_a == r_b and term_a == term_b
+        assert np.array_equal(info_a["push_force"], info_b["push_force"])
+        assert info_a["phases"] == () and len(info_b["phases"]) == 2
+        assert not info_a["reference_torques"].any() and info_b["reference_torques"].any()
+        pushed.append(info_a["push_active"])
+        if term_a:
+            break
+    assert any(pushed) == bool(pushes) and not pushed[-1]  # a push came and went
+    with pytest.raises(ValueError, match="reference_in_loop=True"):
+        ReferencePolicy(fast)
+    fast.close()
+    full.close()
 
 
 def test_reference_policy_predict_follows_sb3_conventions() -> None:

@@ -45,7 +45,8 @@ def test_torque_predict_and_zero_residual_give_the_same_metrics() -> None:
     hold; a zero residual is the reference itself."""
     kwargs = {"frame_skip": 1}
     torque = evaluate("reference", env_id=FLAT, seeds=[3], max_episode_steps=1200,
-                      env_kwargs={**kwargs, "action_mode": "torque"})[0]
+                      env_kwargs={**kwargs, "action_mode": "torque",
+                                  "reference_in_loop": True})[0]
     residual = evaluate("reference", env_id=FLAT, seeds=[3], max_episode_steps=1200,
                         env_kwargs={**kwargs, "action_mode": "residual"})[0]
     assert torque.success == residual.success is True

@@ -113,7 +113,7 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         exclude_x_position: bool = True,
         reference_params: Any = None,
         mapping: str = "jt",
-        reference_in_loop: bool = True,
+        reference_in_loop: bool | None = None,
     ) -> None:
         # First statement: locals() holds exactly the arguments, which EzPickle rebuilds from.
         utils.EzPickle.__init__(self, **{k: v for k, v in locals().items() if k != "self"})
@@ -134,11 +134,17 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         else:
             raise ValueError(
                 f"terrain must be a name or a bipedenv.terrain.Terrain, got {terrain!r}")
-        if not reference_in_loop and action_mode == "residual":
+        if reference_in_loop not in (None, True, False):
+            raise ValueError(
+                f"reference_in_loop must be None, True or False, got {reference_in_loop!r}")
+        if reference_in_loop is None:
+            # Torque mode is raw torques, like Gymnasium's MuJoCo envs: by default it pays
+            # nothing for a controller whose torques it does not apply, and its physics step
+            # is one mj_step call (benchmarks/throughput.py measures both settings).
+            reference_in_loop = self._action_mode == "residual"
+        if not reference_in_loop and self._action_mode == "residual":
             raise ValueError("reference_in_loop=False is only valid with action_mode='torque': "
                              "the residual is added to the reference controller's torques")
-        # Torque mode without the reference: no FSM phases to observe, and the physics of a
-        # policy step runs as one mj_step call (benchmarks/throughput.py measures both).
         self._reference_in_loop = bool(reference_in_loop)
         if not isinstance(frame_skip, int | np.integer) or frame_skip < 1:
             raise ValueError(f"frame_skip must be an int >= 1, got {frame_skip!r}")

@@ -15,12 +15,12 @@ class BTSLIPWalkerEnv(BipedEnv):
     flat-foot robot (trunk, femurs, shins, feet; 6 motors at the hips, knees and ankles) or the
     5-link point-foot robot (4 motors at the hips and knees). Its reference is the thesis's
     hierarchical controller (BTSLIP template, force-direction control of the trunk, VBLA foot
-    placement; :class:`bipedenv.controllers.reference.ReferenceController`), which runs at every
-    physics step in the order ``mj_step1``, controller, ``mj_step2`` in both action modes; in
-    torque mode its torques are not applied, but its per-leg FSM phase is observed and its torques
-    are reported in ``info``. ``reference_in_loop=False`` (torque mode only) drops the reference
-    from the loop for speed: the policy step's physics then runs as one ``mj_step`` call, and the
-    ``{side}_phase_*`` observations and ``info["phases"]`` are absent.
+    placement; :class:`bipedenv.controllers.reference.ReferenceController`). In residual mode it
+    runs at every physics step in the order ``mj_step1``, controller, ``mj_step2``. Torque mode
+    runs the physics alone by default (the policy step is one ``mj_step`` call);
+    ``reference_in_loop=True`` runs the reference there too, without applying its torques, so
+    its per-leg FSM phase is observed and its torques are reported in ``info`` (about 20 % more
+    time per step; ``benchmarks/throughput.py``).
 
     Physics runs at the model's 1 ms step (1 kHz); the policy acts every ``frame_skip`` physics
     steps, so it runs at ``1000 / frame_skip`` Hz (100 Hz for the default ``frame_skip = 10``;
@@ -42,9 +42,10 @@ class BTSLIPWalkerEnv(BipedEnv):
     +-2 m, speeds +-10 m/s, pitch rate +-50 rad/s, joint speeds +-100 rad/s, joint angles
     within the joint ranges, flags in [0, 1]). The entries appear in this order; the column
     *Present* says when an entry exists (``always``, only for one robot, only in residual mode,
-    or only when a keyword asks for it); ``{joint}`` rows are repeated for every motorised
-    joint in action order, ``{side}`` rows for left then right, and ``terrain_ahead_{i}`` for
-    ``i = 0 .. terrain_scan_points - 1``. ``env.unwrapped.observation_names`` lists the names.
+    only when a keyword asks for it, or all of a comma-separated list); ``{joint}`` rows are
+    repeated for every motorised joint in action order, ``{side}`` rows for left then right,
+    and ``terrain_ahead_{i}`` for ``i = 0 .. terrain_scan_points - 1``.
+    ``env.unwrapped.observation_names`` lists the names. The phase rows are one-hot.
 
     | Name | Observation | Unit | Present |
     |------|-------------|------|---------|
@@ -59,19 +60,20 @@ class BTSLIPWalkerEnv(BipedEnv):
     | {side}_heel_contact | heel sphere touches the terrain (0/1) | - | seven_link |
     | {side}_toe_contact | toe sphere touches the terrain (0/1) | - | seven_link |
     | {side}_foot_contact | point foot touches the terrain (0/1) | - | five_link |
-    | {side}_phase_swing | FSM phase one-hot: swing | - | always |
-    | {side}_phase_loading | FSM phase one-hot: heel strike until foot-flat | - | seven_link |
-    | {side}_phase_stance | FSM phase one-hot: stance | - | always |
-    | {side}_phase_push_off | FSM phase one-hot: stance with ankle push-off | - | seven_link |
-    | {side}_phase_trailing | FSM phase one-hot: trailing leg in double support | - | always |
-    | {side}_phase_lift_off | FSM phase one-hot: swing law, foot still down | - | seven_link |
+    | {side}_phase_swing | FSM phase: swing | - | reference_in_loop |
+    | {side}_phase_loading | FSM phase: heel strike to flat | - | seven_link, reference_in_loop |
+    | {side}_phase_stance | FSM phase: stance | - | reference_in_loop |
+    | {side}_phase_push_off | FSM phase: ankle push-off | - | seven_link, reference_in_loop |
+    | {side}_phase_trailing | FSM phase: trailing, double support | - | reference_in_loop |
+    | {side}_phase_lift_off | FSM phase: swing law, foot down | - | seven_link, reference_in_loop |
     | {joint}_reference_torque | reference controller torque / torque limit | - | residual |
     | terrain_ahead_{i} | terrain (i+1) x spacing ahead, minus under hip | m | terrain_scan_points |
 
-    The ``{side}_phase_*`` rows are absent with ``reference_in_loop=False``. The contact rows
-    and the contact forces in ``info`` are those of the last physics step. The contact rows come
-    per side, contact points in order (left heel, left toe, right heel,
-    right toe); the phase rows per side, phases in the order listed. The x position is left out
+    ``reference_in_loop``: the reference controller runs in the loop (residual mode, or torque
+    mode with ``reference_in_loop=True``). The contact rows and the contact forces in ``info``
+    are those of the last physics step. The contact rows come per side, contact points in order
+    (left heel, left toe, right heel, right toe); the phase rows per side, phases in the order
+    listed. The x position is left out
     by default so a policy cannot key on where it is.
 
     ## Rewards
@@ -133,8 +135,11 @@ class BTSLIPWalkerEnv(BipedEnv):
     - ``terrain_scan_points`` [0], ``terrain_scan_spacing`` [0.1] m; ``exclude_x_position``
       [True].
     - ``reference_params`` [None: the robot's defaults], ``mapping`` ["jt"] or ``"osc"``.
-    - ``reference_in_loop`` [True]: run the reference controller at every physics step; False
-      is allowed in torque mode only (no FSM phases observed, no ``ReferencePolicy``).
+    - ``reference_in_loop`` [None: True in residual mode, False in torque mode]: run the
+      reference controller at every physics step; in torque mode True observes its FSM phases,
+      fills ``info["phases"]`` and ``info["reference_torques"]`` (otherwise ``()`` and zeros) and
+      is what :class:`bipedenv.policies.ReferencePolicy` needs; False is invalid in residual
+      mode.
 
     Unknown names (robot, action mode, terrain, terrain parameter, render mode, initial state)
     raise ``ValueError`` listing the valid choices.

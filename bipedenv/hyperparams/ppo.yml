@@ -12,7 +12,9 @@
 # Residual: the actor's last layer starts at zero (bipedenv.training.zero_residual_output), so
 # the untrained policy is exactly the reference; log_std_init -1 (std 0.37 x residual_scale of a
 # torque limit) explores around it without knocking it over at once. The same settings train
-# the torque-mode baseline (--mode torque) so the comparison differs only in the action mode.
+# the torque-mode baseline (--mode torque) so the comparison differs only in the action mode;
+# reference_in_loop: true keeps the reference's FSM phases in that baseline's observation too
+# (torque mode leaves the reference out by default).
 default: &default
   n_timesteps: 1000000
   policy: MlpPolicy
@@ -37,6 +39,7 @@ default: &default
     action_mode: residual
     residual_scale: 0.2
     residual_cost_weight: 0.1
+    reference_in_loop: true
 
 BTSLIPWalker-v0: *default
 BTSLIPWalker7Link-v0: *default
@@ -50,4 +53,5 @@ BTSLIPWalkerRough-v0:
     action_mode: residual
     residual_scale: 0.2
     residual_cost_weight: 0.1
+    reference_in_loop: true
     terrain_scan_points: 8

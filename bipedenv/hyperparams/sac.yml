@@ -28,6 +28,7 @@ default: &default
     action_mode: residual
     residual_scale: 0.2
     residual_cost_weight: 0.1
+    reference_in_loop: true  # as in ppo.yml: the torque baseline observes the FSM phases too
 
 BTSLIPWalker-v0: *default
 BTSLIPWalker7Link-v0: *default
@@ -40,4 +41,5 @@ BTSLIPWalkerRough-v0:
     action_mode: residual
     residual_scale: 0.2
     residual_cost_weight: 0.1
+    reference_in_loop: true  # as in ppo.yml: the torque baseline observes the FSM phases too
     terrain_scan_points: 8

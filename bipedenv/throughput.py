@@ -1,0 +1,307 @@
+"""Throughput of the bipedenv envs against raw MuJoCo and Gymnasium's Walker2d-v5, in one run.
+
+    bipedenv bench-speed [--seconds 5] [--rounds 5] [--json] [--skip-vector] [--robot NAME]
+    python benchmarks/throughput.py ...          # the same
+
+Everything is measured in one process and one run so the ratios compare like with like on a
+shared, noisy machine: every probe is timed once per round, the rounds interleaved, and each
+ratio is the median of its per-round ratios. ``--seconds`` is the timing budget of each probe,
+split over the rounds. The table ends with the issue's targets, met or not, in this run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+
+import bipedenv  # noqa: F401  (registers the envs)
+from bipedenv.controllers.fast_bench import controller_costs, seconds_per_call
+from bipedenv.controllers.reference import set_initial_state
+from bipedenv.models import ROBOTS
+
+__all__ = ["TARGETS", "add_arguments", "main", "measure", "run", "table", "targets"]
+
+ENV_ID = "BTSLIPWalker-v0"
+# The module prefix makes worker processes started by spawn/forkserver (SB3's default) import
+# bipedenv, which registers the id, whatever the parent's main module is.
+_WORKER_ENV_ID = f"bipedenv:{ENV_ID}"
+VECTOR_KINDS: tuple[str, ...] = ("SyncVectorEnv", "AsyncVectorEnv", "SubprocVecEnv")
+# (row, minimum ratio, what the issue asks): the torque and residual rows are physics steps/s
+# over raw mj_step on the same model; the vector rows 2 workers' env steps/s over 1 worker's.
+# SyncVectorEnv steps its envs one after the other in one process, so it is reported, not held
+# to the scaling target.
+TARGETS: tuple[tuple[str, float, str], ...] = (
+    ("env torque", 0.9, "torque mode >= 0.9 x raw mj_step"),
+    ("env residual", 0.5, "residual mode >= 0.5 x raw mj_step"),
+    ("AsyncVectorEnv x2 / x1", 1.6, "2 workers >= 1.6 x 1 worker"),
+    ("SubprocVecEnv x2 / x1", 1.6, "2 workers >= 1.6 x 1 worker"),
+)
+
+
+def _rate(fn: Callable[[], None], seconds: float, batch: int = 100) -> float:
+    """Calls of ``fn`` per second."""
+    return 1.0 / seconds_per_call(fn, seconds, batch)
+
+
+def _env_step(env: gym.Env, action: Callable[[], np.ndarray]) -> None:
+    _, _, terminated, truncated, _ = env.step(action())
+    if terminated or truncated:
+        env.reset()
+
+
+def _actions(shape: tuple[int, ...], rng: np.random.Generator,
+             random: bool) -> Callable[[], np.ndarray]:
+    """Small random torques (the action path is exercised; falls reset the env) or zeros (a
+    zero residual: the reference controller walking)."""
+    zeros = np.zeros(shape, dtype=np.float32)
+    if not random:
+        return lambda: zeros
+    return lambda: (0.05 * rng.uniform(-1, 1, shape)).astype(np.float32)
+
+
+def _raw_stepper(model: mujoco.MjModel, robot: str) -> Callable[[], None]:
+    """mj_step on the env's own compiled model, zero torque, from the walking start."""
+    data = mujoco.MjData(model)
+    set_initial_state(model, data, robot, np.random.default_rng(0))
+    start = data.qpos.copy(), data.qvel.copy()
+    count = [0]
+
+    def step() -> None:
+        mujoco.mj_step(model, data)
+        count[0] += 1
+        if count[0] % 500 == 0:  # stay near the walking state, where contacts are realistic
+            data.qpos[:], data.qvel[:] = start
+    return step
+
+
+def _make_vectors(kwargs: dict[str, Any]) -> dict[str, Any]:
+    """Every vector env of the table, built up front so their rounds can interleave."""
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    venvs: dict[str, Any] = {}
+    for n in (1, 2):
+        for kind, mode in (("SyncVectorEnv", "sync"), ("AsyncVectorEnv", "async")):
+            venv = gym.make_vec(_WORKER_ENV_ID, n, vectorization_mode=mode, **kwargs)
+            venv.reset(seed=0)
+            venvs[f"{kind} x{n}"] = venv
+        sb3 = make_vec_env(_WORKER_ENV_ID, n_envs=n, vec_env_cls=SubprocVecEnv,
+                           env_kwargs=kwargs)
+        sb3.reset()
+        venvs[f"SubprocVecEnv x{n}"] = sb3
+    return venvs
+
+
+def _vector_step(name: str, venv: Any) -> Callable[[], None]:
+    n = int(name.rsplit("x", 1)[1])
+    if name.startswith("SubprocVecEnv"):
+        zeros = np.zeros((n, *venv.action_space.shape), dtype=np.float32)
+    else:
+        zeros = np.zeros(venv.action_space.shape, dtype=np.float32)
+    return lambda: venv.step(zeros)  # autoreset: both APIs reset finished envs themselves
+
+
+def _rollout_rates(model: mujoco.MjModel, robot: str, seconds: float) -> dict[str, float]:
+    """mujoco.rollout: batched open-loop torque rollouts, physics steps per second."""
+    from mujoco import rollout
+
+    data = mujoco.MjData(model)
+    set_initial_state(model, data, robot, np.random.default_rng(0))
+    size = mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    state = np.empty(size)
+    mujoco.mj_getState(model, data, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    n_batch, horizon = 8, 500
+    initial = np.tile(state, (n_batch, 1))
+    rng = np.random.default_rng(0)
+    control = rng.uniform(-0.2, 0.2, (n_batch, horizon, model.nu)) * model.actuator_ctrlrange[:, 1]
+    out = {}
+    for threads in (1, 2):
+        datas = [mujoco.MjData(model) for _ in range(threads)]
+        with rollout.Rollout(nthread=threads) as r:
+            rate = _rate(lambda r=r, datas=datas: r.rollout(model, datas, initial, control),
+                         seconds, batch=1)
+        out[f"rollout {threads} thread{'s' if threads > 1 else ''}"] = rate * n_batch * horizon
+    return out
+
+
+def _robot_rows(robot: str, seconds: float, rounds: int, vector: bool) -> dict[str, Any]:
+    """All rows of one robot. Every probe is timed once per round, rounds interleaved, so slow
+    drifts of the machine's load hit every probe alike; ratios are medians of per-round ratios."""
+    envs = {
+        "env torque": gym.make(ENV_ID, robot=robot, action_mode="torque"),
+        "env torque, reference_in_loop=True": gym.make(
+            ENV_ID, robot=robot, action_mode="torque", reference_in_loop=True),
+        "env residual": gym.make(ENV_ID, robot=robot, action_mode="residual"),
+    }
+    first = envs["env torque"].unwrapped
+    frame_skip = first.frame_skip
+    model = first.model
+    rng = np.random.default_rng(0)
+    probes: dict[str, Callable[[], None]] = {}
+    for name, env in envs.items():
+        env.reset(seed=0)
+        act = _actions(env.action_space.shape, rng, random=name.startswith("env torque"))
+        probes[name] = lambda env=env, act=act: _env_step(env, act)
+    venvs = _make_vectors({"robot": robot, "action_mode": "residual"}) if vector else {}
+    probes.update({name: _vector_step(name, v) for name, v in venvs.items()})
+    raw_step = _raw_stepper(model, robot)
+    window = seconds / rounds
+    raw: list[float] = []
+    rates: dict[str, list[float]] = {name: [] for name in probes}
+    for _ in range(rounds):
+        raw.append(_rate(raw_step, window, batch=500))
+        for name, probe in probes.items():
+            rates[name].append(_rate(probe, window, batch=20 if name in envs else 10))
+    for env in envs.values():
+        env.close()
+    for venv in venvs.values():
+        venv.close()
+
+    raw_arr = np.asarray(raw)
+    row: dict[str, Any] = {"raw mj_step": {"physics_steps_per_s": float(np.median(raw_arr)),
+                                           "ratio_to_raw": 1.0}}
+    for name, per_round in rates.items():
+        workers = int(name.rsplit("x", 1)[1]) if name in venvs else 1
+        env_steps = np.asarray(per_round) * workers  # a vector step steps every worker's env
+        row[name] = {"env_steps_per_s": float(np.median(env_steps)),
+                     "physics_steps_per_s": float(np.median(env_steps)) * frame_skip,
+                     "ratio_to_raw": float(np.median(env_steps * frame_skip / raw_arr))}
+        if name.endswith("x2"):
+            one = np.asarray(rates[name[:-1] + "1"])
+            row[f"{name[:-3]} x2 / x1"] = {"ratio": float(np.median(env_steps / one)),
+                                           "per_round": (env_steps / one).round(3).tolist()}
+    # The controller alone, both implementations against mj_step, in its own interleaved rounds.
+    costs = controller_costs(robot, window, rounds)
+    for impl in ("fast", "python"):
+        row[f"controller alone ({impl})"] = {
+            "us_per_call": costs[impl], "ratio_to_mj_step_cost": costs[impl] / costs["mj_step"]}
+    raw_median = row["raw mj_step"]["physics_steps_per_s"]
+    for name, rate in _rollout_rates(model, robot, seconds / 2).items():
+        row[name] = {"physics_steps_per_s": rate, "ratio_to_raw": rate / raw_median}
+    row["_frame_skip"] = frame_skip
+    return row
+
+
+def measure(seconds: float, vector: bool, rounds: int = 5,
+            robots: Sequence[str] = ROBOTS) -> dict[str, Any]:
+    """The whole table as one JSON-able dict."""
+    for robot in robots:
+        if robot not in ROBOTS:
+            raise ValueError(f"unknown robot {robot!r}; valid choices: {list(ROBOTS)}")
+    results: dict[str, Any] = {"robots": {}, "rounds": rounds, "seconds_per_probe": seconds,
+                               "env_id": ENV_ID}
+    for robot in robots:
+        row = _robot_rows(robot, seconds, rounds, vector)
+        results["frame_skip"] = row.pop("_frame_skip")
+        results["robots"][robot] = row
+    walker = gym.make("Walker2d-v5")
+    walker.reset(seed=0)
+    walker.action_space.seed(0)
+    walker_fs = walker.unwrapped.frame_skip
+    wmodel = walker.unwrapped.model
+    wdata = mujoco.MjData(wmodel)
+    env_rates, raw_rates = [], []
+    for _ in range(rounds):
+        env_rates.append(_rate(lambda: _env_step(walker, walker.action_space.sample),
+                               seconds / rounds, batch=20))
+        raw_rates.append(_rate(lambda: mujoco.mj_step(wmodel, wdata), seconds / rounds,
+                               batch=500))
+    walker.close()
+    results["walker2d_v5"] = {
+        "env_steps_per_s": float(np.median(env_rates)),
+        "physics_steps_per_s": float(np.median(env_rates)) * walker_fs,
+        "raw_physics_steps_per_s": float(np.median(raw_rates)),
+        "ratio_to_raw": float(np.median(np.asarray(env_rates) * walker_fs / raw_rates)),
+        "frame_skip": walker_fs,
+    }
+    results["cpu_count"] = os.cpu_count()
+    results["targets"] = targets(results)
+    return results
+
+
+def targets(results: dict[str, Any]) -> list[dict[str, Any]]:
+    """Each target of :data:`TARGETS` against the measured rows (rows not measured: skipped)."""
+    out = []
+    for robot, row in results["robots"].items():
+        for name, minimum, text in TARGETS:
+            if name not in row:
+                continue
+            value = row[name].get("ratio_to_raw", row[name].get("ratio"))
+            out.append({"robot": robot, "row": name, "target": text, "minimum": minimum,
+                        "measured": value, "met": bool(value >= minimum)})
+    return out
+
+
+def _fmt(value: float | None, spec: str) -> str:
+    return "–" if value is None else format(value, spec)
+
+
+def table(results: dict[str, Any]) -> str:
+    """Markdown tables: the rates, then the targets."""
+    lines = [f"frame_skip = {results['frame_skip']} (one env step = frame_skip physics steps); "
+             f"medians of {results['rounds']} interleaved rounds", "",
+             "| robot | what | env steps/s | physics steps/s | ratio to raw | µs/call |",
+             "|---|---|---:|---:|---:|---:|"]
+    for robot, row in results["robots"].items():
+        for name, e in row.items():
+            ratio = e.get("ratio_to_raw", e.get("ratio", e.get("ratio_to_mj_step_cost")))
+            lines.append(f"| {robot} | {name} | {_fmt(e.get('env_steps_per_s'), ',.0f')} | "
+                         f"{_fmt(e.get('physics_steps_per_s'), ',.0f')} | {_fmt(ratio, '.2f')} | "
+                         f"{_fmt(e.get('us_per_call'), '.1f')} |")
+    w = results["walker2d_v5"]
+    lines.append(f"| Walker2d-v5 (frame_skip {w['frame_skip']}) | env, random actions | "
+                 f"{w['env_steps_per_s']:,.0f} | {w['physics_steps_per_s']:,.0f} | "
+                 f"{w['ratio_to_raw']:.2f} | – |")
+    lines += ["", "ratio to raw: physics steps/s over raw mj_step on the same model (controller "
+              "alone: its cost in mj_steps; 'x2 / x1': env steps/s of 2 workers over 1). Vector "
+              "envs run residual mode.", "",
+              "| robot | target | measured | met |", "|---|---|---:|---|"]
+    for t in results["targets"]:
+        lines.append(f"| {t['robot']} | {t['target']} ({t['row']}) | {t['measured']:.2f} | "
+                     f"{'yes' if t['met'] else 'no'} |")
+    return "\n".join(lines)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--seconds", type=float, default=5.0, help="timing budget per probe")
+    parser.add_argument("--rounds", type=int, default=5, help="interleaved timing rounds")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--skip-vector", action="store_true", help="skip the vector-env rows")
+    parser.add_argument("--robot", action="append", choices=ROBOTS,
+                        help="measure only this robot (repeatable; default: both)")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Measure and print; a bad argument raises ``ValueError`` naming it."""
+    if not args.seconds > 0:
+        raise ValueError(f"--seconds must be > 0, got {args.seconds}")
+    if args.rounds < 1:
+        raise ValueError(f"--rounds must be >= 1, got {args.rounds}")
+    results = measure(args.seconds, vector=not args.skip_vector, rounds=args.rounds,
+                      robots=args.robot or ROBOTS)
+    print(json.dumps(results, indent=2) if args.json else table(results))
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_arguments(parser)
+    args = parser.parse_args(argv)
+    try:
+        return run(args)
+    except ValueError as err:
+        parser.error(str(err))
+    return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

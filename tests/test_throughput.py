@@ -1,0 +1,71 @@
+"""The throughput benchmark (``bipedenv bench-speed``, ``benchmarks/throughput.py``): every row
+and target is there and finite after a short run; the targets are judged from the rows. The
+rates themselves are the benchmark's job, not a test's (this machine is shared and noisy)."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from bipedenv import throughput
+from bipedenv.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+ENV_ROWS = ("raw mj_step", "env torque", "env torque, reference_in_loop=True", "env residual")
+VECTOR_ROWS = tuple(f"{kind} x{n}" for kind in throughput.VECTOR_KINDS for n in (1, 2)) + tuple(
+    f"{kind} x2 / x1" for kind in throughput.VECTOR_KINDS)
+
+
+def _ratio(entry: dict) -> float:
+    return entry.get("ratio_to_raw", entry.get("ratio", entry.get("ratio_to_mj_step_cost")))
+
+
+def test_a_short_run_fills_every_row_including_the_vector_envs() -> None:
+    results = throughput.measure(0.1, vector=True, rounds=2, robots=("five_link",))
+    row = results["robots"]["five_link"]
+    expected = (*ENV_ROWS, *VECTOR_ROWS, "controller alone (fast)", "controller alone (python)",
+                "rollout 1 thread", "rollout 2 threads")
+    assert set(row) == set(expected)
+    for name in expected:
+        value = _ratio(row[name])
+        assert math.isfinite(value) and value > 0, (name, value)
+    assert len(row["AsyncVectorEnv x2 / x1"]["per_round"]) == 2
+    assert results["walker2d_v5"]["frame_skip"] == 4 and results["walker2d_v5"]["ratio_to_raw"] > 0
+    # every target row was measured, so every target is judged
+    assert [t["row"] for t in results["targets"]] == [t[0] for t in throughput.TARGETS]
+    text = throughput.table(results)
+    assert "| five_link | AsyncVectorEnv x2 / x1 |" in text and "| met |" in text
+    json.dumps(results)
+
+
+def test_targets_are_judged_from_the_measured_ratios() -> None:
+    row = {"env torque": {"ratio_to_raw": 0.89}, "env residual": {"ratio_to_raw": 0.5},
+           "AsyncVectorEnv x2 / x1": {"ratio": 1.7}}
+    judged = {t["row"]: t["met"] for t in throughput.targets({"robots": {"seven_link": row}})}
+    assert judged == {"env torque": False, "env residual": True, "AsyncVectorEnv x2 / x1": True}
+
+
+def test_cli_and_script_print_json(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["bench-speed", "--seconds", "0.1", "--rounds", "1", "--robot", "seven_link",
+                 "--skip-vector", "--json"]) == 0
+    results = json.loads(capsys.readouterr().out)
+    assert set(results["robots"]) == {"seven_link"}
+    assert "AsyncVectorEnv x1" not in results["robots"]["seven_link"]
+    out = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "throughput.py"), "--seconds",
+                          "0.05", "--rounds", "1", "--robot", "five_link", "--skip-vector"],
+                         capture_output=True, text=True, timeout=300, check=True)
+    assert "| five_link | env torque |" in out.stdout and "| target |" in out.stdout
+
+
+@pytest.mark.parametrize(("argv", "match"), [(["--seconds", "0"], "--seconds must be > 0"),
+                                             (["--rounds", "0"], "--rounds must be >= 1")])
+def test_bad_arguments_are_usage_errors(argv: list[str], match: str,
+                                        capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exit_info:
+        main(["bench-speed", *argv])
+    assert exit_info.value.code == 2 and match in capsys.readouterr().err
