@@ -54,6 +54,7 @@ class BipedPhysics:
         # geom id -> slot in foot_geom_ids, or -1 for a non-foot robot geom
         self._foot_slot = np.full(model.ngeom, -1, dtype=int)
         self._foot_slot[self.foot_geom_ids] = np.arange(self.foot_geom_ids.size)
+        self._foot_slot_list: list[int] = self._foot_slot.tolist()
         self._force6 = np.zeros(6)
         self._pyramidal = model.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL
         # One foot body per side (the body of its first contact geom).
@@ -150,6 +151,8 @@ class BipedPhysics:
         """Flags, forces and the first non-foot geom touching the terrain, from one pass over
         the contacts of the last physics step (what an env step reads several times).
         ``forces=False`` skips the per-geom forces (zeros)."""
+        if not forces:
+            return self._scan_flags()
         idx, robot, sign = self._terrain_contacts()
         slots = self._foot_slot[robot]
         foot = slots >= 0
@@ -162,6 +165,32 @@ class BipedPhysics:
             foot_contacts=flags,
             foot_forces=per_geom,
             non_foot_geom=self.model.geom(int(others[0])).name if others.size else None,
+        )
+
+    def _scan_flags(self) -> ContactScan:
+        """``scan_contacts(forces=False)`` as a scalar loop: with the handful of contacts a
+        walk has, numpy's per-call overhead on tiny arrays costs more than the loop (the env
+        runs this every policy step)."""
+        t = self.terrain_geom
+        slot = self._foot_slot_list
+        flags = [False] * len(self.foot_geom_ids)
+        other = -1
+        for g1, g2 in self.data.contact.geom.tolist():
+            if g1 == t:
+                g = g2
+            elif g2 == t:
+                g = g1
+            else:
+                continue
+            k = slot[g]
+            if k >= 0:
+                flags[k] = True
+            elif other < 0:
+                other = g
+        return ContactScan(
+            foot_contacts=np.array(flags),
+            foot_forces=np.zeros((len(flags), 2)),
+            non_foot_geom=self.model.geom(other).name if other >= 0 else None,
         )
 
     def body_grf(self) -> np.ndarray:

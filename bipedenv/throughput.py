@@ -82,6 +82,53 @@ def _raw_stepper(model: mujoco.MjModel, robot: str) -> Callable[[], None]:
     return step
 
 
+_STATE = mujoco.mjtState.mjSTATE_INTEGRATION  # everything mj_step reads, warm start included
+
+
+def _recorded_physics(env: gym.Env, action: Callable[[], np.ndarray],
+                      steps: int = 400) -> tuple[np.ndarray, np.ndarray]:
+    """What the env's physics does over ``steps`` policy steps of its probe (falls reset): the
+    MuJoCo state before each step and the torques of each of its physics steps."""
+    base = env.unwrapped
+    model, data, fs = base.model, base.data, base.frame_skip
+    size = mujoco.mj_stateSize(model, _STATE)
+    states, ctrls = np.empty((steps, size)), np.empty((steps, fs, model.nu))
+    residual = base.action_mode == "residual"
+    for i in range(steps):
+        mujoco.mj_getState(model, data, states[i], _STATE)
+        _, _, terminated, truncated, _ = env.step(action())
+        # Residual torques change at every physics step (the env keeps them for its cost);
+        # torque-mode torques are held over the policy step.
+        ctrls[i] = base._applied if residual else data.ctrl
+        if terminated or truncated:
+            env.reset()
+    return states, ctrls
+
+
+def _replay_stepper(model: mujoco.MjModel, states: np.ndarray,
+                    ctrls: np.ndarray) -> Callable[[], None]:
+    """Raw mj_step on the recorded physics: one call per policy step restores its state (about
+    1 % of the 10 physics steps) and steps it with the recorded torques, a held torque as one
+    ``mj_step(nstep)`` call, per-step torques one ``mj_step`` each."""
+    data = mujoco.MjData(model)
+    held = bool(np.all(ctrls == ctrls[:, :1]))
+    fs, n = ctrls.shape[1], len(states)
+    count = [0]
+
+    def step() -> None:
+        i = count[0] % n
+        count[0] += 1
+        mujoco.mj_setState(model, data, states[i], _STATE)
+        if held:
+            data.ctrl[:] = ctrls[i, 0]
+            mujoco.mj_step(model, data, nstep=fs)
+        else:
+            for row in ctrls[i]:
+                data.ctrl[:] = row
+                mujoco.mj_step(model, data)
+    return step
+
+
 def _make_vectors(kwargs: dict[str, Any]) -> dict[str, Any]:
     """Every vector env of the table, built up front so their rounds can interleave."""
     from stable_baselines3.common.env_util import make_vec_env
@@ -134,7 +181,11 @@ def _rollout_rates(model: mujoco.MjModel, robot: str, seconds: float) -> dict[st
 
 def _robot_rows(robot: str, seconds: float, rounds: int, vector: bool) -> dict[str, Any]:
     """All rows of one robot. Every probe is timed once per round, rounds interleaved, so slow
-    drifts of the machine's load hit every probe alike; ratios are medians of per-round ratios."""
+    drifts of the machine's load hit every probe alike; ratios are medians of per-round ratios.
+
+    Each env probe has its own raw baseline: mj_step replaying the physics that probe runs
+    (its states and torques, recorded first), because the cost of a physics step depends on
+    the state (a robot lying on the heightfield costs 2-3x one walking)."""
     envs = {
         "env torque": gym.make(ENV_ID, robot=robot, action_mode="torque"),
         "env torque, reference_in_loop=True": gym.make(
@@ -144,36 +195,49 @@ def _robot_rows(robot: str, seconds: float, rounds: int, vector: bool) -> dict[s
     first = envs["env torque"].unwrapped
     frame_skip = first.frame_skip
     model = first.model
-    rng = np.random.default_rng(0)
     probes: dict[str, Callable[[], None]] = {}
+    raw_of: dict[str, str] = {}
     for name, env in envs.items():
         env.reset(seed=0)
-        act = _actions(env.action_space.shape, rng, random=name.startswith("env torque"))
+        torque = name.startswith("env torque")
+        act = _actions(env.action_space.shape, np.random.default_rng(0), random=torque)
+        raw_name = f"raw mj_step, replay of '{name}'"
+        probes[raw_name] = _replay_stepper(model, *_recorded_physics(env, act))
+        raw_of[name] = raw_name
+        env.reset(seed=0)
+        act = _actions(env.action_space.shape, np.random.default_rng(0), random=torque)
         probes[name] = lambda env=env, act=act: _env_step(env, act)
+    probes["raw mj_step, zero torque from the walking start"] = _raw_stepper(model, robot)
     venvs = _make_vectors({"robot": robot, "action_mode": "residual"}) if vector else {}
     probes.update({name: _vector_step(name, v) for name, v in venvs.items()})
-    raw_step = _raw_stepper(model, robot)
+    for name in venvs:
+        raw_of[name] = raw_of["env residual"]  # the vector envs run residual mode
     window = seconds / rounds
-    raw: list[float] = []
     rates: dict[str, list[float]] = {name: [] for name in probes}
     for _ in range(rounds):
-        raw.append(_rate(raw_step, window, batch=500))
         for name, probe in probes.items():
-            rates[name].append(_rate(probe, window, batch=20 if name in envs else 10))
+            batch = 500 if name.endswith("walking start") else 20 if name in envs else 10
+            rates[name].append(_rate(probe, window, batch=batch))
     for env in envs.values():
         env.close()
     for venv in venvs.values():
         venv.close()
 
-    raw_arr = np.asarray(raw)
-    row: dict[str, Any] = {"raw mj_step": {"physics_steps_per_s": float(np.median(raw_arr)),
-                                           "ratio_to_raw": 1.0}}
+    row: dict[str, Any] = {}
+    physics: dict[str, np.ndarray] = {}
     for name, per_round in rates.items():
+        if name.startswith("raw"):
+            steps = np.asarray(per_round) * (1 if name.endswith("walking start") else frame_skip)
+            physics[name] = steps
+            row[name] = {"physics_steps_per_s": float(np.median(steps)), "ratio_to_raw": 1.0}
+            continue
         workers = int(name.rsplit("x", 1)[1]) if name in venvs else 1
         env_steps = np.asarray(per_round) * workers  # a vector step steps every worker's env
+        raw = physics[raw_of[name]]
         row[name] = {"env_steps_per_s": float(np.median(env_steps)),
                      "physics_steps_per_s": float(np.median(env_steps)) * frame_skip,
-                     "ratio_to_raw": float(np.median(env_steps * frame_skip / raw_arr))}
+                     "ratio_to_raw": float(np.median(env_steps * frame_skip / raw)),
+                     "raw": raw_of[name]}
         if name.endswith("x2"):
             one = np.asarray(rates[name[:-1] + "1"])
             row[f"{name[:-3]} x2 / x1"] = {"ratio": float(np.median(env_steps / one)),
@@ -183,9 +247,10 @@ def _robot_rows(robot: str, seconds: float, rounds: int, vector: bool) -> dict[s
     for impl in ("fast", "python"):
         row[f"controller alone ({impl})"] = {
             "us_per_call": costs[impl], "ratio_to_mj_step_cost": costs[impl] / costs["mj_step"]}
-    raw_median = row["raw mj_step"]["physics_steps_per_s"]
+    walking = row["raw mj_step, zero torque from the walking start"]["physics_steps_per_s"]
     for name, rate in _rollout_rates(model, robot, seconds / 2).items():
-        row[name] = {"physics_steps_per_s": rate, "ratio_to_raw": rate / raw_median}
+        # the same open-loop falls as that raw row: a C loop instead of one Python call a step
+        row[name] = {"physics_steps_per_s": rate, "ratio_to_raw": rate / walking}
     row["_frame_skip"] = frame_skip
     return row
 
@@ -260,9 +325,10 @@ def table(results: dict[str, Any]) -> str:
     lines.append(f"| Walker2d-v5 (frame_skip {w['frame_skip']}) | env, random actions | "
                  f"{w['env_steps_per_s']:,.0f} | {w['physics_steps_per_s']:,.0f} | "
                  f"{w['ratio_to_raw']:.2f} | – |")
-    lines += ["", "ratio to raw: physics steps/s over raw mj_step on the same model (controller "
-              "alone: its cost in mj_steps; 'x2 / x1': env steps/s of 2 workers over 1). Vector "
-              "envs run residual mode.", "",
+    lines += ["", "ratio to raw: physics steps/s over raw mj_step on the same model replaying "
+              "the physics of that env row (vector envs: of 'env residual', the mode they run; "
+              "rollout rows: over the zero-torque row, the same falls); controller alone: its "
+              "cost in mj_steps; 'x2 / x1': env steps/s of 2 workers over 1.", "",
               "| robot | target | measured | met |", "|---|---|---:|---|"]
     for t in results["targets"]:
         lines.append(f"| {t['robot']} | {t['target']} ({t['row']}) | {t['measured']:.2f} | "

@@ -225,6 +225,13 @@ class FastFiveLinkController(_FastMixin, FiveLinkController):
         self._fv[K.F5_TIME] = 0.0
         self._dirty = False  # the base reset wrote the reset values into the state
 
+    def leg_modes(self) -> tuple[str, str]:
+        """Each leg's mode after the latest call (left, right), from the kernel's log without
+        refreshing :attr:`state`."""
+        lg = self._log
+        return (_FIVE_LINK_MODES[int(lg[K.LG_MODE])],
+                _FIVE_LINK_MODES[int(lg[K.LOG_N + K.LG_MODE])])
+
     def _sync(self) -> None:
         iv, fv, lg = self._iv, self._fv, self._log
         st = self._state
@@ -298,6 +305,12 @@ class FastSevenLinkController(_FastMixin, SevenLinkController):
         iv = self._iv
         return (_PHASES[int(iv[K.I7_LEG0 + K.L7_PHASE])],
                 _PHASES[int(iv[K.I7_LEG0 + K.I7_LEG_N + K.L7_PHASE])])
+
+    def leg_modes(self) -> tuple[str, str]:
+        """Each leg's FSM phase after the latest call (left, right), from the kernel's buffer
+        without refreshing :attr:`state`."""
+        a, b = self._phases()
+        return str(a), str(b)
 
     def _sync(self) -> None:
         iv, fv, lg = self._iv, self._fv, self._log

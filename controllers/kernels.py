@@ -641,3 +641,15 @@ def seven_link_step(t: float, qpos: np.ndarray, qvel: np.ndarray, sensordata: np
         hi = ctrlrange[2 * a + 1]
         ctrl[a] = lo if ankle < lo else hi if ankle > hi else ankle
     _store_globals(fv, t, alpha_d, pitch, pitch_rate, vx, vz)
+
+
+@njit(cache=True)
+def add_clip(a: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray, out: np.ndarray,
+             out2: np.ndarray) -> None:
+    """``out = out2 = clip(a + b, lo, hi)`` in one dispatch: the residual env's torques at every
+    physics step (three numpy ufunc calls and a copy cost ~3x this on a 6-vector)."""
+    for j in range(a.size):
+        v = a[j] + b[j]
+        v = lo[j] if v < lo[j] else hi[j] if v > hi[j] else v
+        out[j] = v
+        out2[j] = v

@@ -97,5 +97,15 @@ class ReferenceController:
     def reset(self) -> None:
         self.impl.reset()
 
+    def leg_modes(self) -> tuple[str, ...]:
+        """Each leg's mode after the latest call, left then right, as strings (``str`` of the
+        logged ``state.legs[side].mode``). The fast implementation reads it from the kernel's
+        buffers without refreshing the whole :attr:`state` (an env reads it every step)."""
+        cheap = getattr(self.impl, "leg_modes", None)
+        if cheap is not None:
+            return tuple(cheap())
+        legs = self.impl.state.legs
+        return tuple(str(legs[side].mode) for side in ("left", "right"))
+
     def __call__(self, model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
         return self.impl(model, data)

@@ -90,6 +90,10 @@ def _lockstep(robot: str, params: object, seconds: float, seed: int, terrain: ob
         a = py(model, data).copy()
         b = fast(model, data)
         worst = max(worst, float(np.max(np.abs(a - b))))
+        modes = fast.leg_modes()  # from the kernel's buffers, before anything reads .state
+        if i % 7 == 0:
+            assert modes == py.leg_modes() == tuple(
+                str(fast.state.legs[side].mode) for side in ("left", "right")), i
         if i % 97 == 0:
             _assert_same_state(py, fast)
         data.ctrl[:] = a + push * rng.standard_normal(model.nu)

@@ -215,3 +215,34 @@ def test_foot_forces_carry_the_weight_standing() -> None:
     assert grf[:, 1].sum() == pytest.approx(physics.total_mass * 9.81, rel=0.02)
     assert physics.foot_contacts().all()
     assert physics.non_foot_ground_contact() is None
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_contact_flag_scan_matches_a_loop_over_the_contacts(robot: str) -> None:
+    """The env's per-step flag scan (a scalar loop) against the vectorised scan and against
+    MuJoCo's contact objects, while a limp robot falls onto rough ground (feet, then shins or
+    trunk touching)."""
+    biped = build_model(robot, terrain=Rough(amplitude=0.03, seed=4, start=-1.0))
+    model, data = biped.model, mujoco.MjData(biped.model)
+    physics = BipedPhysics(biped, data)
+    names = list(biped.info.foot_geoms)
+    terrain = model.geom("terrain").id
+    rng = np.random.default_rng(0)
+    seen_foot = seen_other = 0
+    for step in range(3000):
+        data.ctrl[:] = rng.uniform(-0.3, 0.3, model.nu) * model.actuator_ctrlrange[:, 1]
+        mujoco.mj_step(model, data)
+        if step % 10:
+            continue
+        fast, full = physics.scan_contacts(forces=False), physics.scan_contacts()
+        touching = [int(c.geom2 if c.geom1 == terrain else c.geom1)
+                    for c in (data.contact[i] for i in range(data.ncon))
+                    if terrain in (c.geom1, c.geom2)]
+        flags = [model.geom(n).id in touching for n in names]
+        others = [model.geom(g).name for g in touching if model.geom(g).name not in names]
+        assert fast.foot_contacts.tolist() == full.foot_contacts.tolist() == flags
+        assert fast.non_foot_geom == full.non_foot_geom == (others[0] if others else None)
+        assert not fast.foot_forces.any()
+        seen_foot += any(flags)
+        seen_other += bool(others)
+    assert seen_foot > 10 and seen_other > 10  # both kinds of contact were exercised

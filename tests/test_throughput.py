@@ -16,7 +16,9 @@ from bipedenv import throughput
 from bipedenv.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
-ENV_ROWS = ("raw mj_step", "env torque", "env torque, reference_in_loop=True", "env residual")
+_MODES = ("env torque", "env torque, reference_in_loop=True", "env residual")
+ENV_ROWS = (*_MODES, *(f"raw mj_step, replay of '{m}'" for m in _MODES),
+            "raw mj_step, zero torque from the walking start")
 VECTOR_ROWS = tuple(f"{kind} x{n}" for kind in throughput.VECTOR_KINDS for n in (1, 2)) + tuple(
     f"{kind} x2 / x1" for kind in throughput.VECTOR_KINDS)
 

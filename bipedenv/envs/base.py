@@ -8,6 +8,7 @@ that specifies the env; this module keeps the code. Observables come from
 
 from __future__ import annotations
 
+import math
 import os
 import sys
 from collections.abc import Sequence
@@ -20,6 +21,7 @@ from gymnasium import spaces, utils
 from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
 
 from bipedenv import rewards
+from bipedenv.controllers.kernels import add_clip
 from bipedenv.envs.pushes import Push, PushGenerator, as_push
 from bipedenv.envs.reference import ACTION_MODES, Reference, phase_names
 from bipedenv.models import ROBOTS, TERRAIN_NAME, BipedModel, build_model
@@ -218,6 +220,8 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         )
         self._reference = Reference(self.biped, reference_params, mapping)
         self._phase_names = phase_names(self._robot)
+        self._phase_index = {p: i for i, p in enumerate(self._phase_names)}
+        self._phase_buf = np.zeros(len(self._phase_names) * len(info.sides))
         self._obs_names, low, high = self._observation_layout()
         self._obs_low, self._obs_high = low, high
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
@@ -227,6 +231,8 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         self._applied = np.zeros((self.frame_skip, model.nu))
         self._push_force = np.zeros(2)
         self._warnings0 = 0
+        # Views into this MjData's warning counters, looked up once (read every policy step).
+        self._warning_stats = [self.data.warning[w] for w in _UNSTABLE_WARNINGS]
 
     # --- construction ------------------------------------------------------------------------
     def _initialize_simulation(self) -> tuple[mujoco.MjModel, mujoco.MjData]:
@@ -375,9 +381,11 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
                 f"action has shape {act.shape}, expected {self.action_space.shape} "
                 f"(one entry per actuator: {list(self.biped.info.actuated_joints)})"
             )
-        if not np.all(np.isfinite(act)):
+        if not np.isfinite(act).all():
             raise ValueError(f"action contains NaN or inf: {act}")
-        return np.clip(act, -1.0, 1.0)  # documented: finite out-of-range actions are clipped
+        # Documented: finite out-of-range actions are clipped (ufuncs: np.clip's Python wrapper
+        # costs more than the arithmetic on a 6-vector; a new array, never the caller's).
+        return np.minimum(np.maximum(act, -1.0), 1.0)
 
     def _simulate(self, act: np.ndarray) -> tuple[float, bool]:
         """``frame_skip`` physics steps; returns the mean squared normalised torque and whether
@@ -385,49 +393,51 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         model, data = self.model, self.data
         residual = self._action_mode == "residual"
         lo, hi = self._ctrl_low, self._ctrl_high
-        offset = (self._residual_scale * act if residual else act) * self._ctrl_scale
-        if not residual:
-            offset = offset + self._ctrl_center
-        applied = self._applied  # the torques of each physics step, for the cost
         pushes = self._pushes.enabled
         t0 = float(data.time)
-        if not self._reference_in_loop and not pushes:
-            # Constant torques over the policy step: one C call for all physics steps.
-            data.ctrl[:] = np.minimum(np.maximum(offset, lo), hi)
-            mujoco.mj_step(model, data, nstep=self.frame_skip)
-            applied[:] = data.ctrl
-            return self._finish_simulate(t0)
-        ref = self._reference_ctrl
+        if not residual:
+            # Torque mode: the torques are constant over the policy step, so one row gives the
+            # cost (the same arithmetic with or without the reference in the loop).
+            torque = np.minimum(np.maximum(act * self._ctrl_scale + self._ctrl_center, lo), hi)
+            cost = rewards.quadratic_cost((torque - self._ctrl_center) / self._ctrl_scale)
+            data.ctrl[:] = torque  # the controller never writes data.ctrl
+            if not self._reference_in_loop and not pushes:
+                mujoco.mj_step(model, data, nstep=self.frame_skip)  # one C call for all steps
+                return cost, self._unstable(t0)
+        else:
+            offset = self._residual_scale * act * self._ctrl_scale
+        applied = self._applied  # residual mode: the torques of each physics step, for the cost
         in_loop = self._reference_in_loop
+        compute = self._reference.compute
         ctrl = data.ctrl
-        # In-place arithmetic into preallocated rows: this loop runs at every physics step.
+        ref = self._reference_ctrl
+        # This loop runs at every physics step: no allocation, one call per operation.
         for k in range(self.frame_skip):
             if pushes:
                 self._apply_pushes()
             mujoco.mj_step1(model, data)
-            row = applied[k]
             if in_loop:
                 # The reference runs at every physics step in both modes: its FSM phase is
                 # observed, and in residual mode its torques are the base of the action.
-                self._reference.compute(model, data, out=ref)
+                ref = compute(model, data)
             if residual:
-                np.add(ref, offset, out=row)
-                np.maximum(row, lo, out=row)
-                np.minimum(row, hi, out=row)
-            else:
-                row[:] = offset
-            ctrl[:] = row
+                add_clip(ref, offset, lo, hi, applied[k], ctrl)
             mujoco.mj_step2(model, data)
-        return self._finish_simulate(t0)
+        if in_loop:
+            self._reference_ctrl[:] = ref
+        if not residual:
+            return cost, self._unstable(t0)
+        cost = rewards.quadratic_cost((applied - self._ctrl_center) / self._ctrl_scale)
+        return cost, self._unstable(t0)
 
-    def _finish_simulate(self, t0: float) -> tuple[float, bool]:
+    def _unstable(self, t0: float) -> bool:
+        """Whether the physics blew up during the policy step: MuJoCo's bad qacc/qpos/qvel
+        warnings (it auto-resets the state, which also rewinds the clock), or a non-finite
+        state (a dot product is NaN or inf when any entry is: one reduction per array)."""
         data = self.data
-        # MuJoCo's auto-reset on a blow-up also rewinds the clock.
-        unstable = self._warning_count() > self._warnings0 or data.time < t0 or not (
-            np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel))
-        )
-        cost = rewards.quadratic_cost((self._applied - self._ctrl_center) / self._ctrl_scale)
-        return cost, bool(unstable)
+        return (self._warning_count() > self._warnings0
+                or data.time < t0
+                or not math.isfinite(data.qpos.dot(data.qpos) + data.qvel.dot(data.qvel)))
 
     def _apply_pushes(self) -> None:
         xfrc = self.data.xfrc_applied
@@ -441,7 +451,7 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
             self._push_force += push.force
 
     def _warning_count(self) -> int:
-        return sum(int(self.data.warning[w].number) for w in _UNSTABLE_WARNINGS)
+        return sum(w.number for w in self._warning_stats)
 
     def _fall_cause(self) -> str:
         phys = self.physics
@@ -497,11 +507,12 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         return out.copy()  # a fresh array per step: callers may keep observations
 
     def _phase_one_hot(self) -> np.ndarray:
-        phases = self._reference.phases()
-        out = np.zeros((len(phases), len(self._phase_names)))
-        for i, p in enumerate(phases):
-            out[i, self._phase_names.index(p)] = 1.0
-        return out.ravel()
+        out = self._phase_buf
+        out[:] = 0.0
+        n = len(self._phase_names)
+        for i, p in enumerate(self._reference.phases()):
+            out[i * n + self._phase_index[p]] = 1.0
+        return out
 
     def _info(self, fall: str, unstable: bool, x_velocity: float) -> dict[str, Any]:
         phys = self.physics

@@ -35,12 +35,14 @@ def phase_names(robot: str) -> tuple[str, ...]:
 
 
 class Reference:
-    """The reference controller of ``biped``; ``compute`` writes its controls into a buffer."""
+    """The reference controller of ``biped``: ``compute`` at every physics step, ``phases``."""
 
     def __init__(self, biped: BipedModel, params: Any = None, mapping: str = "jt") -> None:
         self.biped = biped
         self.sides = biped.info.sides
         self.controller = ReferenceController(biped.model, biped.robot, params, mapping)
+        # The implementation's own call: compute runs at every physics step, one layer less.
+        self._call = self.controller.impl
         self._phases: tuple[str, ...] = ()
 
     def set_initial_state(self, model: mujoco.MjModel, data: mujoco.MjData,
@@ -58,10 +60,11 @@ class Reference:
         self._phases = self._read_phases(probe)
         return ctrl
 
-    def compute(self, model: mujoco.MjModel, data: mujoco.MjData, out: np.ndarray) -> None:
-        """One controller step, its controls written into ``out`` (no allocation)."""
-        out[:] = self.controller(model, data)
+    def compute(self, model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
+        """One controller step; its controls, in the controller's own buffer (valid until the
+        next call: no allocation or copy on the per-physics-step path)."""
         self._phases = ()
+        return self._call(model, data)
 
     def phases(self) -> tuple[str, ...]:
         """Each leg's mode after the latest call (names from :data:`PHASES`)."""
@@ -70,5 +73,5 @@ class Reference:
         return self._phases
 
     def _read_phases(self, controller: ReferenceController) -> tuple[str, ...]:
-        legs = controller.state.legs
-        return tuple(str(legs[s].mode) for s in self.sides)
+        modes = dict(zip(("left", "right"), controller.leg_modes(), strict=True))
+        return tuple(modes[s] for s in self.sides)
