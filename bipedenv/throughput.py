@@ -93,7 +93,7 @@ def _recorded_physics(env: gym.Env, action: Callable[[], np.ndarray],
     model, data, fs = base.model, base.data, base.frame_skip
     size = mujoco.mj_stateSize(model, _STATE)
     states, ctrls = np.empty((steps, size)), np.empty((steps, fs, model.nu))
-    residual = base.action_mode == "residual"
+    residual = getattr(base, "action_mode", "torque") == "residual"  # Walker2d: held torques
     for i in range(steps):
         mujoco.mj_getState(model, data, states[i], _STATE)
         _, _, terminated, truncated, _ = env.step(action())
@@ -273,18 +273,26 @@ def measure(seconds: float, vector: bool, rounds: int = 5,
     walker_fs = walker.unwrapped.frame_skip
     wmodel = walker.unwrapped.model
     wdata = mujoco.MjData(wmodel)
-    env_rates, raw_rates = [], []
+    replay = _replay_stepper(wmodel, *_recorded_physics(walker, walker.action_space.sample))
+    walker.reset(seed=0)
+    env_rates, raw_rates, replay_rates = [], [], []
     for _ in range(rounds):
         env_rates.append(_rate(lambda: _env_step(walker, walker.action_space.sample),
-                               seconds / rounds, batch=20))
+                               seconds / rounds, batch=20) * walker_fs)
         raw_rates.append(_rate(lambda: mujoco.mj_step(wmodel, wdata), seconds / rounds,
                                batch=500))
+        replay_rates.append(_rate(replay, seconds / rounds, batch=20) * walker_fs)
     walker.close()
+    env_arr = np.asarray(env_rates)
     results["walker2d_v5"] = {
-        "env_steps_per_s": float(np.median(env_rates)),
-        "physics_steps_per_s": float(np.median(env_rates)) * walker_fs,
+        "env_steps_per_s": float(np.median(env_arr)) / walker_fs,
+        "physics_steps_per_s": float(np.median(env_arr)),
         "raw_physics_steps_per_s": float(np.median(raw_rates)),
-        "ratio_to_raw": float(np.median(np.asarray(env_rates) * walker_fs / raw_rates)),
+        "replay_physics_steps_per_s": float(np.median(replay_rates)),
+        # as the bipedenv rows: over mj_step replaying its own physics (random actions, falls)
+        "ratio_to_raw": float(np.median(env_arr / replay_rates)),
+        # over mj_step from its initial state with zero torque (it falls and lies)
+        "ratio_to_zero_torque_raw": float(np.median(env_arr / raw_rates)),
         "frame_skip": walker_fs,
     }
     results["cpu_count"] = os.cpu_count()
@@ -322,9 +330,15 @@ def table(results: dict[str, Any]) -> str:
                          f"{_fmt(e.get('physics_steps_per_s'), ',.0f')} | {_fmt(ratio, '.2f')} | "
                          f"{_fmt(e.get('us_per_call'), '.1f')} |")
     w = results["walker2d_v5"]
-    lines.append(f"| Walker2d-v5 (frame_skip {w['frame_skip']}) | env, random actions | "
+    lines.append(f"| Walker2d-v5 (frame_skip {w['frame_skip']}) | raw mj_step, replay of 'env' | "
+                 f"– | {w['replay_physics_steps_per_s']:,.0f} | 1.00 | – |")
+    lines.append(f"| Walker2d-v5 | raw mj_step, zero torque from its initial state | – | "
+                 f"{w['raw_physics_steps_per_s']:,.0f} | "
+                 f"{w['raw_physics_steps_per_s'] / w['replay_physics_steps_per_s']:.2f} | – |")
+    lines.append(f"| Walker2d-v5 | env, random actions | "
                  f"{w['env_steps_per_s']:,.0f} | {w['physics_steps_per_s']:,.0f} | "
-                 f"{w['ratio_to_raw']:.2f} | – |")
+                 f"{w['ratio_to_raw']:.2f} (zero-torque raw: "
+                 f"{w['ratio_to_zero_torque_raw']:.2f}) | – |")
     lines += ["", "ratio to raw: physics steps/s over raw mj_step on the same model replaying "
               "the physics of that env row (vector envs: of 'env residual', the mode they run; "
               "rollout rows: over the zero-torque row, the same falls); controller alone: its "
