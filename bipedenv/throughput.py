@@ -300,6 +300,68 @@ def measure(seconds: float, vector: bool, rounds: int = 5,
     return results
 
 
+def profile_step(robot: str, mode: str, steps: int = 3000) -> dict[str, float]:
+    """Microseconds per env step spent in each part of ``env.step``, timed in place (each part
+    wrapped by a timer, ~0.3 us per call) while the env runs its benchmark workload, and the raw
+    physics of the same steps (their replay). Timed in place rather than in isolation because
+    the Python parts run with caches cold from the physics, about 2x their timeit cost."""
+    import time
+
+    env = gym.make(ENV_ID, robot=robot, action_mode=mode)
+    base = env.unwrapped
+    act = _actions(env.action_space.shape, np.random.default_rng(0), random=mode == "torque")
+    env.reset(seed=0)
+    states, ctrls = _recorded_physics(env, act, steps=steps)
+    replay = _replay_stepper(base.model, states, ctrls)
+    spent: dict[str, float] = {}
+    depth = [0]
+
+    def timed(owner: Any, name: str, label: str) -> None:
+        inner = getattr(owner, name)
+        sub = label.startswith(" ")  # a part of the physics loop, listed under it
+
+        def call(*args: Any, **kwargs: Any) -> Any:
+            # A part called from inside another (the observation a reset builds) counts to the
+            # outer one only, so the top-level parts add up to the step.
+            counts = depth[0] == 0 or sub
+            depth[0] += 1
+            t = time.perf_counter()
+            try:
+                return inner(*args, **kwargs)
+            finally:
+                depth[0] -= 1
+                if counts:
+                    spent[label] = spent.get(label, 0.0) + time.perf_counter() - t
+        setattr(owner, name, call)
+
+    parts = [(base, "_check_action", "action check"),
+             (base, "_simulate", "physics loop (_simulate)"),
+             (base._reference, "compute", "  reference controller calls"),
+             (base.physics, "scan_contacts", "contact scan"),
+             (base.physics, "trunk_height", "trunk height (hfield lookup)"),
+             (base, "_fall_cause", "fall check"), (base, "_get_obs", "observation"),
+             (base, "_info", "info dict"), (env, "reset", "resets (amortised)")]
+    for owner, name, label in parts:
+        timed(owner, name, label)
+    env.reset(seed=0)
+    spent.clear()  # only the resets of the timed loop
+    act = _actions(env.action_space.shape, np.random.default_rng(0), random=mode == "torque")
+    start = time.perf_counter()
+    for _ in range(steps):
+        _env_step(env, act)
+    total = time.perf_counter() - start
+    env.close()
+    start = time.perf_counter()
+    for _ in range(steps):
+        replay()
+    physics = time.perf_counter() - start
+    out = {"env step, total": total, "raw physics of the same steps (replay)": physics}
+    out.update(spent)
+    out["rest of step() (rewards, wrappers, dict merge)"] = total - sum(
+        v for k, v in spent.items() if not k.startswith(" "))
+    return {k: v / steps * 1e6 for k, v in out.items()}
+
+
 def targets(results: dict[str, Any]) -> list[dict[str, Any]]:
     """Each target of :data:`TARGETS` against the measured rows (rows not measured: skipped)."""
     out = []
@@ -357,6 +419,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--skip-vector", action="store_true", help="skip the vector-env rows")
     parser.add_argument("--robot", action="append", choices=ROBOTS,
                         help="measure only this robot (repeatable; default: both)")
+    parser.add_argument("--profile", choices=("torque", "residual"), default=None,
+                        help="instead: where an env step's time goes in this action mode")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -365,6 +429,18 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--seconds must be > 0, got {args.seconds}")
     if args.rounds < 1:
         raise ValueError(f"--rounds must be >= 1, got {args.rounds}")
+    if args.profile:
+        robots = args.robot or ROBOTS
+        rows = {r: profile_step(r, args.profile) for r in robots}
+        if args.json:
+            print(json.dumps(rows, indent=2))
+            return 0
+        print(f"µs per env step, {args.profile} mode (timed in place)\n")
+        print("| part | " + " | ".join(robots) + " |\n|---|" + "---:|" * len(robots))
+        for part in rows[robots[0]]:
+            print(f"| {part} | " + " | ".join(f"{rows[r].get(part, 0.0):.1f}" for r in robots)
+                  + " |")
+        return 0
     results = measure(args.seconds, vector=not args.skip_vector, rounds=args.rounds,
                       robots=args.robot or ROBOTS)
     print(json.dumps(results, indent=2) if args.json else table(results))

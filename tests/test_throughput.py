@@ -71,3 +71,17 @@ def test_bad_arguments_are_usage_errors(argv: list[str], match: str,
     with pytest.raises(SystemExit) as exit_info:
         main(["bench-speed", *argv])
     assert exit_info.value.code == 2 and match in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("mode", ["torque", "residual"])
+def test_step_profile_accounts_for_the_step(mode: str) -> None:
+    parts = throughput.profile_step("five_link", mode, steps=60)
+    total = parts["env step, total"]
+    top = {k: v for k, v in parts.items() if not k.startswith(" ") and k != "env step, total"
+           and not k.startswith("raw physics")}
+    assert all(v >= 0 for v in parts.values())
+    assert parts["physics loop (_simulate)"] > 0.3 * total  # the physics is most of a step
+    assert sum(top.values()) == pytest.approx(total, rel=1e-9)  # 'rest' closes the sum
+    # the controller runs inside the physics loop in residual mode only
+    assert ("  reference controller calls" in parts) == (mode == "residual")
+    assert parts["raw physics of the same steps (replay)"] > 0
