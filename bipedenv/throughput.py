@@ -185,7 +185,7 @@ def _robot_rows(robot: str, seconds: float, rounds: int, vector: bool) -> dict[s
 
     Each env probe has its own raw baseline: mj_step replaying the physics that probe runs
     (its states and torques, recorded first), because the cost of a physics step depends on
-    the state (a robot lying on the heightfield costs 2-3x one walking)."""
+    the state (a robot lying on the heightfield costs 1.4-1.9x one on its feet)."""
     envs = {
         "env torque": gym.make(ENV_ID, robot=robot, action_mode="torque"),
         "env torque, reference_in_loop=True": gym.make(
