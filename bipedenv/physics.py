@@ -6,7 +6,7 @@ Forces are in the world frame, as (x, z) pairs: the robots are planar.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 
 import mujoco
@@ -148,24 +148,16 @@ class BipedPhysics:
         return out
 
     def scan_contacts(self, forces: bool = True) -> ContactScan:
-        """Flags, forces and the first non-foot geom touching the terrain, from one pass over
-        the contacts of the last physics step (what an env step reads several times).
-        ``forces=False`` skips the per-geom forces (zeros)."""
+        """Flags, forces and the first non-foot geom touching the terrain, from the contacts of
+        the last physics step (what an env step reads several times). ``forces=False`` skips
+        the per-geom forces (zeros)."""
+        flags = self._scan_flags()
         if not forces:
-            return self._scan_flags()
+            return flags
         idx, robot, sign = self._terrain_contacts()
         slots = self._foot_slot[robot]
         foot = slots >= 0
-        flags = np.zeros(self.foot_geom_ids.size, dtype=bool)
-        flags[slots[foot]] = True
-        others = robot[~foot]
-        per_geom = (self._foot_forces(idx[foot], slots[foot], sign[foot]) if forces
-                    else np.zeros((self.foot_geom_ids.size, 2)))
-        return ContactScan(
-            foot_contacts=flags,
-            foot_forces=per_geom,
-            non_foot_geom=self.model.geom(int(others[0])).name if others.size else None,
-        )
+        return replace(flags, foot_forces=self._foot_forces(idx[foot], slots[foot], sign[foot]))
 
     def _scan_flags(self) -> ContactScan:
         """``scan_contacts(forces=False)`` as a scalar loop: with the handful of contacts a
@@ -203,16 +195,11 @@ class BipedPhysics:
 
     def foot_contacts(self) -> np.ndarray:
         """Whether each foot contact geom touches the terrain (bool, shape (n_foot_geoms,))."""
-        flags = np.zeros(self.foot_geom_ids.size, dtype=bool)
-        slots = self._foot_slot[self._terrain_contacts()[1]]
-        flags[slots[slots >= 0]] = True
-        return flags
+        return self._scan_flags().foot_contacts
 
     def non_foot_ground_contact(self) -> str | None:
         """Name of a non-foot robot geom touching the terrain, or None."""
-        robot = self._terrain_contacts()[1]
-        others = robot[self._foot_slot[robot] < 0]
-        return self.model.geom(int(others[0])).name if others.size else None
+        return self._scan_flags().non_foot_geom
 
     def max_penetration(self) -> float:
         """Deepest terrain penetration among current contacts (m, >= 0)."""

@@ -425,9 +425,8 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
             mujoco.mj_step2(model, data)
         if in_loop:
             self._reference_ctrl[:] = ref
-        if not residual:
-            return cost, self._unstable(t0)
-        cost = rewards.quadratic_cost((applied - self._ctrl_center) / self._ctrl_scale)
+        if residual:
+            cost = rewards.quadratic_cost((applied - self._ctrl_center) / self._ctrl_scale)
         return cost, self._unstable(t0)
 
     def _unstable(self, t0: float) -> bool:
