@@ -27,11 +27,15 @@ from bipedenv.envs.reference import ACTION_MODES, Reference, phase_names
 from bipedenv.models import ROBOTS, TERRAIN_NAME, BipedModel, build_model
 from bipedenv.physics import BipedPhysics
 from bipedenv.randomize import Randomization, nominal_params, randomize, sample
+from bipedenv.steploop import AVAILABLE as STEP_LOOP_AVAILABLE
+from bipedenv.steploop import StepLoop
 from bipedenv.terrain import Terrain, make_terrain
 
 __all__ = ["BipedEnv", "INITIAL_STATES"]
 
 INITIAL_STATES: tuple[str, ...] = ("gait", "standing")
+_NO_PUSH_BODY = np.zeros(0, dtype=np.int64)
+_NO_PUSH_FORCE = np.zeros((0, 0, 2))
 
 
 def _has_display() -> bool:
@@ -230,6 +234,18 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         self._reference_ctrl = np.zeros(model.nu)
         self._applied = np.zeros((self.frame_skip, model.nu))
         self._push_force = np.zeros(2)
+        # The compiled policy-step loop (bipedenv.steploop) where the reference is the fast
+        # implementation (or absent); the Python loop otherwise (e.g. the OSC mapping).
+        fast = not self._reference_in_loop or self._reference.controller.implementation == "fast"
+        self._step_loop = (StepLoop(robot, self._reference_in_loop,
+                                    self._action_mode == "residual")
+                           if STEP_LOOP_AVAILABLE and fast else None)
+        self._zero_offset = np.zeros(model.nu)
+        push_bodies = sorted(self._push_body_ids)
+        self._push_column = {b: i for i, b in enumerate(push_bodies)}
+        self._push_body_array = np.array([self._push_body_ids[b] for b in push_bodies],
+                                         dtype=np.int64)
+        self._push_steps = np.zeros((self.frame_skip, len(push_bodies), 2))
         self._warnings0 = 0
         # Views into this MjData's warning counters, looked up once (read every policy step).
         self._warning_stats = [self.data.warning[w] for w in _UNSTABLE_WARNINGS]
@@ -408,6 +424,32 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
             offset = self._residual_scale * act * self._ctrl_scale
         applied = self._applied  # residual mode: the torques of each physics step, for the cost
         in_loop = self._reference_in_loop
+        if self._step_loop is not None:
+            # One compiled call for all frame_skip steps, the GIL released (bipedenv.steploop).
+            impl = self._reference.controller.impl if in_loop else None
+            if pushes:
+                bodies, forces = self._push_schedule(t0)
+            else:
+                bodies, forces = _NO_PUSH_BODY, _NO_PUSH_FORCE
+            self._step_loop.run(model, data, impl, self.frame_skip,
+                                offset if residual else self._zero_offset, lo, hi, applied,
+                                bodies, forces)
+            if in_loop:
+                self._reference.stepped()
+                self._reference_ctrl[:] = impl.ctrl
+        else:
+            self._python_loop(residual, offset if residual else self._zero_offset, pushes)
+        if residual:
+            cost = rewards.quadratic_cost((applied - self._ctrl_center) / self._ctrl_scale)
+        return cost, self._unstable(t0)
+
+    def _python_loop(self, residual: bool, offset: np.ndarray, pushes: bool) -> None:
+        """The policy step's physics loop in Python: the reference of the "python"
+        implementation (e.g. the OSC mapping), or where the compiled loop is unavailable."""
+        model, data = self.model, self.data
+        lo, hi = self._ctrl_low, self._ctrl_high
+        applied = self._applied
+        in_loop = self._reference_in_loop
         compute = self._reference.compute
         ctrl = data.ctrl
         ref = self._reference_ctrl
@@ -425,9 +467,27 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
             mujoco.mj_step2(model, data)
         if in_loop:
             self._reference_ctrl[:] = ref
-        if residual:
-            cost = rewards.quadratic_cost((applied - self._ctrl_center) / self._ctrl_scale)
-        return cost, self._unstable(t0)
+
+    def _push_schedule(self, t0: float) -> tuple[np.ndarray, np.ndarray]:
+        """The push forces of each physics step of this policy step, looked up as
+        :meth:`_apply_pushes` does at every step, at the times the steps will have (MuJoCo
+        advances ``time += timestep``), so the generator draws in the same order."""
+        forces = self._push_steps
+        forces[:] = 0.0
+        column = self._push_column
+        rng = self.np_random
+        ts = self.model.opt.timestep
+        t = t0
+        total = self._push_force
+        for k in range(self.frame_skip):
+            total[:] = 0.0
+            for push in self._pushes.active(t, rng):
+                row = forces[k, column[push.body]]
+                row[0] += push.force[0]
+                row[1] += push.force[1]
+                total += push.force
+            t += ts
+        return self._push_body_array, forces
 
     def _unstable(self, t0: float) -> bool:
         """Whether the physics blew up during the policy step: MuJoCo's bad qacc/qpos/qvel

@@ -66,6 +66,11 @@ class Reference:
         self._phases = ()
         return self._call(model, data)
 
+    def stepped(self) -> None:
+        """The controller was stepped outside :meth:`compute` (the compiled policy-step loop):
+        forget the cached phases."""
+        self._phases = ()
+
     def phases(self) -> tuple[str, ...]:
         """Each leg's mode after the latest call (names from :data:`PHASES`)."""
         if not self._phases:

@@ -1,0 +1,210 @@
+"""One policy step of physics and reference controller as a single compiled call without the GIL.
+
+The env's policy step is ``frame_skip`` repetitions of ``mj_step1``, the reference controller
+(``mj_subtreeVel`` + its numba kernel), the residual add-and-clip, ``mj_step2``. Written as a
+Python loop that is four to five calls per physics step, each taking and dropping the GIL; here
+it is one numba function that calls MuJoCo's C functions itself, so that
+
+- a single env pays one dispatch per policy step instead of ~50, and
+- threads stepping different envs (:mod:`bipedenv.vector`) overlap for the whole physics loop,
+  not only inside each ``mj_step`` half.
+
+MuJoCo is called through its C API by address (the library the Python bindings load, the
+``_address`` of each ``MjModel``/``MjData``); an LLVM intrinsic does the call, so the compiled
+function holds no process-specific constant and numba can cache it. ``d->time`` is read through
+a one-element array view onto the ``mjData`` struct, at an offset found (and checked) at import.
+
+The arithmetic is the Python loop's, call for call: pushes are looked up at the times the
+physics steps will have (``time += timestep``, as MuJoCo advances it) before the call, in the
+same order, so the random draws are the same. ``tests/test_steploop.py`` holds trajectories to
+the Python loop bit for bit.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import struct
+
+import mujoco
+import numpy as np
+from llvmlite import ir
+from numba import njit, types
+from numba.core.extending import intrinsic
+
+from bipedenv.controllers.kernels import add_clip, five_link_step, seven_link_step
+
+__all__ = ["AVAILABLE", "ROBOT_CODES", "StepLoop", "time_view"]
+
+# Which kernel the loop calls: 0 none (torque mode without the reference), 5 or 7 links.
+ROBOT_CODES: dict[str, int] = {"five_link": 5, "seven_link": 7}
+
+
+def _load_library() -> ctypes.CDLL | None:
+    here = os.path.dirname(mujoco.__file__)
+    names = sorted(n for n in os.listdir(here) if n.startswith("libmujoco.so"))
+    names += sorted(n for n in os.listdir(here) if n.startswith("libmujoco") and n.endswith(
+        (".dylib", ".dll")))
+    for name in names:
+        try:
+            return ctypes.CDLL(os.path.join(here, name))
+        except OSError:
+            continue
+    return None
+
+
+def _address(lib: ctypes.CDLL, name: str) -> int:
+    return ctypes.cast(getattr(lib, name), ctypes.c_void_p).value or 0
+
+
+def _find_time_offset() -> int | None:
+    """Byte offset of ``time`` in ``mjData``: the one 8-byte slot that follows two writes."""
+    model = mujoco.MjModel.from_xml_string("<mujoco><worldbody/></mujoco>")
+    data = mujoco.MjData(model)
+    size = 1 << 20
+    found: set[int] | None = None
+    for value in (0.123456789012345, 98765.4321012345):
+        data.time = value
+        raw = ctypes.string_at(data._address, size)
+        pattern = struct.pack("d", value)
+        hits = {i for i in range(0, size - 8, 8) if raw[i:i + 8] == pattern}
+        found = hits if found is None else found & hits
+    if found is None or len(found) != 1:
+        return None
+    return found.pop()
+
+
+_LIB = _load_library()
+_TIME_OFFSET = _find_time_offset() if _LIB is not None else None
+AVAILABLE = _LIB is not None and _TIME_OFFSET is not None
+if AVAILABLE:
+    _MJ_STEP1 = _address(_LIB, "mj_step1")
+    _MJ_STEP2 = _address(_LIB, "mj_step2")
+    _MJ_SUBTREEVEL = _address(_LIB, "mj_subtreeVel")
+    AVAILABLE = bool(_MJ_STEP1 and _MJ_STEP2 and _MJ_SUBTREEVEL)
+
+
+def time_view(data: mujoco.MjData) -> np.ndarray:
+    """A float64 array of one element that *is* ``data.time`` (valid while ``data`` lives)."""
+    if not AVAILABLE:
+        raise RuntimeError("the compiled step loop is not available on this platform")
+    cell = (ctypes.c_double * 1).from_address(data._address + _TIME_OFFSET)
+    return np.ctypeslib.as_array(cell)
+
+
+@intrinsic
+def _call_md(typingctx, fn, m, d):  # type: ignore[no-untyped-def]
+    """``((void (*)(const mjModel*, mjData*)) fn)(m, d)`` from integer addresses."""
+    sig = types.void(types.int64, types.int64, types.int64)
+
+    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+        fn_addr, m_addr, d_addr = args
+        ptr = ir.IntType(8).as_pointer()
+        fnty = ir.FunctionType(ir.VoidType(), [ptr, ptr])
+        fn_ptr = builder.inttoptr(fn_addr, fnty.as_pointer())
+        builder.call(fn_ptr, [builder.inttoptr(m_addr, ptr), builder.inttoptr(d_addr, ptr)])
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@njit(cache=True, nogil=True)
+def _loop(fns: np.ndarray, m: int, d: int, nstep: int, robot: int, residual: bool,
+          time: np.ndarray, qpos: np.ndarray, qvel: np.ndarray, sensordata: np.ndarray,
+          site_xpos: np.ndarray, xanchor: np.ndarray, xaxis: np.ndarray,
+          subtree_com: np.ndarray, subtree_linvel: np.ndarray, chain: np.ndarray,
+          ctrlrange: np.ndarray, p: np.ndarray, iv: np.ndarray, fv: np.ndarray,
+          geo: np.ndarray, log: np.ndarray, ref: np.ndarray,
+          offset: np.ndarray, lo: np.ndarray, hi: np.ndarray, applied: np.ndarray,
+          ctrl: np.ndarray, xfrc: np.ndarray, push_bodies: np.ndarray,
+          push_xfrc: np.ndarray) -> None:
+    """``nstep`` physics steps: [pushes], mj_step1, [controller], [residual], mj_step2.
+
+    ``fns`` = addresses of (mj_step1, mj_step2, mj_subtreeVel); ``push_xfrc[k, b]`` the (fx, fz)
+    on body ``push_bodies[b]`` at step ``k`` (no rows: no pushes)."""
+    pushes = push_xfrc.shape[0] > 0
+    for k in range(nstep):
+        if pushes:
+            for b in range(push_bodies.size):
+                row = push_bodies[b]
+                for c in range(6):
+                    xfrc[row, c] = 0.0
+                xfrc[row, 0] += push_xfrc[k, b, 0]
+                xfrc[row, 2] += push_xfrc[k, b, 1]
+        _call_md(fns[0], m, d)
+        if robot != 0:
+            _call_md(fns[2], m, d)
+            if robot == 5:
+                five_link_step(time[0], qpos, qvel, sensordata, site_xpos, xanchor, xaxis,
+                               subtree_com, subtree_linvel, chain, ctrlrange, p, iv, fv, geo,
+                               log, ref)
+            else:
+                seven_link_step(time[0], qpos, qvel, sensordata, site_xpos, xanchor, xaxis,
+                                subtree_com, subtree_linvel, chain, ctrlrange, p, iv, fv, geo,
+                                log, ref)
+        if residual:
+            add_clip(ref, offset, lo, hi, applied[k], ctrl)
+        _call_md(fns[1], m, d)
+
+
+_NO_PUSH = np.zeros((0, 0, 2))
+_NO_BODY = np.zeros(0, dtype=np.int64)
+_EMPTY = np.zeros(0)
+_EMPTY_INT = np.zeros(0, dtype=np.int64)
+_EMPTY_CHAIN = np.zeros((0, 0, 0), dtype=np.int64)
+
+
+class StepLoop:
+    """The compiled policy-step loop of one env: its robot's kernel (``with_controller``: the
+    reference runs in the loop) and whether the residual is applied.
+
+    ``run`` takes the model, data and fast controller at each call and re-binds its cached
+    views when the data or the controller's views change (copies, unpickling), so a copied env
+    never steps through a stale address."""
+
+    def __init__(self, robot: str, with_controller: bool, residual: bool) -> None:
+        if not AVAILABLE:
+            raise RuntimeError("the compiled step loop is not available on this platform")
+        if residual and not with_controller:
+            raise ValueError("the residual needs the reference controller in the loop")
+        self._robot = ROBOT_CODES[robot] if with_controller else 0
+        self._residual = bool(residual)
+        self._fns = np.array([_MJ_STEP1, _MJ_STEP2, _MJ_SUBTREEVEL], dtype=np.int64)
+        self._bound: tuple[object, object] | None = None
+        self._args: tuple = ()
+
+    def _bind(self, data: mujoco.MjData, controller: object | None) -> None:
+        if controller is not None:
+            if controller._data is not data:  # type: ignore[attr-defined]
+                controller._bind(data)  # type: ignore[attr-defined]
+            kernel_args = controller._args[:-1]  # type: ignore[attr-defined]
+            ref = controller.ctrl  # type: ignore[attr-defined]
+        else:
+            kernel_args = (_EMPTY, _EMPTY, _EMPTY, _EMPTY, _EMPTY, _EMPTY, _EMPTY, _EMPTY,
+                           _EMPTY_CHAIN, _EMPTY, _EMPTY, _EMPTY_INT, _EMPTY, _EMPTY, _EMPTY)
+            ref = _EMPTY
+        self._args = (time_view(data), *kernel_args, ref, data.ctrl, data.xfrc_applied)
+        self._bound = (data, controller)
+
+    def run(self, model: mujoco.MjModel, data: mujoco.MjData, controller: object | None,
+            nstep: int, offset: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+            applied: np.ndarray, push_bodies: np.ndarray = _NO_BODY,
+            push_xfrc: np.ndarray = _NO_PUSH) -> None:
+        """``nstep`` physics steps (GIL released for all of them). ``controller``: the fast
+        reference controller (None without the reference)."""
+        if controller is not None and self._robot == 0:
+            raise ValueError("this loop was built without the controller")
+        bound = self._bound
+        if (bound is None or bound[0] is not data or bound[1] is not controller
+                or (controller is not None
+                    and controller._data is not data)):  # type: ignore[attr-defined]
+            self._bind(data, controller)
+        a = self._args
+        _loop(self._fns, model._address, data._address, nstep, self._robot, self._residual,
+              *a[:-2], offset, lo, hi, applied, a[-2], a[-1], push_bodies, push_xfrc)
+        if controller is not None:
+            controller._dirty = True  # type: ignore[attr-defined]
+
+    def __getstate__(self) -> dict:
+        # Views and addresses belong to this process's MjData: a copy binds on its first run.
+        return {**self.__dict__, "_bound": None, "_args": ()}
