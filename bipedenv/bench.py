@@ -30,6 +30,7 @@ from bipedenv.terrain import thesis_terrain
 __all__ = [
     "FAMILIES",
     "Cell",
+    "cell_env",
     "full_grid",
     "quick_grid",
     "run_cell",
@@ -162,14 +163,21 @@ def quick_grid(policies: Sequence[str] = (REFERENCE,)) -> list[Cell]:
     return cells
 
 
-def run_cell(cell: Cell) -> dict[str, Any]:
-    """Evaluate one cell: its key, the summary and the per-episode metrics."""
+def cell_env(cell: Cell) -> tuple[str, dict[str, Any]]:
+    """The env id and kwargs a cell runs in: a model's training env under the cell's terrain
+    and pushes."""
     kwargs = cell.env_kwargs()
     env_id = "BTSLIPWalker-v0"
     if cell.policy != REFERENCE:
         trained_id, trained = policy_env_kwargs(cell.policy)
         env_id = trained_id or env_id
         kwargs = {**trained, **kwargs}
+    return env_id, kwargs
+
+
+def run_cell(cell: Cell) -> dict[str, Any]:
+    """Evaluate one cell: its key, the summary and the per-episode metrics."""
+    env_id, kwargs = cell_env(cell)
     results = evaluate(cell.policy, env_id=env_id, seeds=cell.seeds, env_kwargs=kwargs,
                        max_episode_steps=cell.max_episode_steps)
     return {**cell.key(), "seeds": list(cell.seeds), **summarize(results).as_dict(),
@@ -183,7 +191,11 @@ def _ray_map(cells: Sequence[Cell], address: str,
     except ImportError as err:
         raise ValueError("--ray-address needs ray: pip install 'bipedenv[cluster]'") from err
     if not ray.is_initialized():
-        ray.init(address=address, log_to_driver=False)
+        try:
+            ray.init(address=address, log_to_driver=False)
+        except (ConnectionError, RuntimeError) as err:
+            # no cluster at that address: a usage error, before any cell runs
+            raise ValueError(f"--ray-address {address!r}: {err}") from None
     remote = ray.remote(num_cpus=1)(run_cell)
     refs = [remote.remote(c) for c in cells]
     index = {ref: i for i, ref in enumerate(refs)}

@@ -3,19 +3,55 @@
 from __future__ import annotations
 
 import argparse
+import csv
 import dataclasses
+import importlib.util
+import inspect
 import json
 import os
+import re
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
+
+from bipedenv import argtypes
+from bipedenv.argtypes import (
+    float_in,
+    int_in,
+    nonnegative_float,
+    one_line,
+    positive_int,
+    probe_dir,
+    probe_file,
+    seed_int,
+)
 
 # The headless MUJOCO_GL default is set by ``bipedenv/__init__.py``, imported before this module.
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 DEMO_SECONDS = 20.0
 VIDEO_FPS = 25
+# Frames are streamed to the file, so only the per-step traces grow with the length: an hour.
+MAX_VIDEO_SECONDS = 3600.0
+MAX_VIDEO_STEPS = 360_000
+VIDEO_SUFFIXES = (".mp4", ".mkv", ".mov")
+# Env kwargs the video command sets itself from --width/--height.
+_VIDEO_KWARGS = ("render_mode", "width", "height")
+# Each SubprocVecEnv worker is a process: a typo like 1000 must not fork a thousand.
+MAX_N_ENVS = 256
+video_seconds = float_in(0.01, MAX_VIDEO_SECONDS)  # >= one 100 Hz env step
+pixels = int_in(16, 4096)  # MuJoCo's offscreen buffer; libx264 wants >= 16 px
+# numpy's legacy global seed (SB3's set_random_seed) takes 32 bits; the envs get seed + rank.
+train_seed = int_in(0, 2**32 - 1 - MAX_N_ENVS)
+
+
+class _Parser(argparse.ArgumentParser):
+    """Usage errors as one line on stderr (``bipedenv eval: error: ... (see ... --help)``) and
+    exit code 2: the full usage text of a subcommand hides the message in a screenful."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {one_line(message)} (see {self.prog} --help)\n")
 
 
 def _models_demo(out: Path) -> int:
@@ -64,7 +100,59 @@ def _json_kwargs(text: str | None) -> dict[str, Any]:
         raise ValueError(f"--env-kwargs must be a JSON object, got {text!r}: {err}") from err
     if not isinstance(value, dict):
         raise ValueError(f"--env-kwargs must be a JSON object, got {text!r}")
+    if not isinstance(value.get("terrain_kwargs", {}), dict | None):
+        raise ValueError("--env-kwargs: terrain_kwargs must be a JSON object, got "
+                         f"{json.dumps(value['terrain_kwargs'])}")
     return value
+
+
+def _env_parameters() -> list[str]:
+    from bipedenv.envs.base import BipedEnv
+
+    return [n for n in inspect.signature(BipedEnv.__init__).parameters if n != "self"]
+
+
+def _check_env_keys(kwargs: dict[str, Any], option: str,
+                    reserved: Sequence[str] = ()) -> None:
+    """Unknown env kwargs (and those the command sets itself) named, before any env is built."""
+    valid = [n for n in _env_parameters() if n not in reserved]
+    for key in kwargs:
+        if key in reserved:
+            raise ValueError(f"{option}: {key!r} is set by this command's own options")
+        if key not in valid:
+            raise ValueError(f"{option}: unknown env kwarg {key!r}; valid choices: {valid}")
+
+
+def _env_error(err: BaseException) -> str:
+    # gymnasium.make re-raises the env's error with its kwargs appended: keep the env's words.
+    return re.sub(r"\s+was raised from the environment creator.*$", "", one_line(str(err)))
+
+
+def _preflight(policy: str, env_id: str, kwargs: dict[str, Any], max_steps: int | None,
+               seed: int, option: str = "--env-kwargs",
+               render: dict[str, Any] | None = None) -> None:
+    """Build the env once, reset it with the first seed, load the policy (a model must fit the
+    env's spaces) and render one frame when asked: bad kwargs fail here, in milliseconds,
+    rather than after a run. Raises ValueError with a one-line message."""
+    import gymnasium as gym
+    import mujoco
+
+    from bipedenv.evaluation import load_policy, make_env
+
+    _check_env_keys(kwargs, option, reserved=_VIDEO_KWARGS if render else ())
+    try:
+        env = make_env(env_id, max_episode_steps=max_steps, **kwargs, **(render or {}))
+    except (ValueError, TypeError, gym.error.Error) as err:
+        raise ValueError(f"{option}: {_env_error(err)}") from None
+    try:
+        env.reset(seed=seed)
+        load_policy(policy, env)
+        if render:
+            env.render()
+    except (ValueError, TypeError, gym.error.Error, mujoco.FatalError) as err:
+        raise ValueError(_env_error(err)) from None
+    finally:
+        env.close()
 
 
 def _env_for(policy: str, env_id: str | None, env_kwargs: dict[str, Any]) -> tuple[str, dict]:
@@ -85,13 +173,17 @@ class Recording:
     com_velocity: list[Any]
     torques: list[Any]
     grf: list[Any]
+    n_frames: int = 0
 
 
 def _record(policy_spec: str, env_id: str, env_kwargs: dict[str, Any], seed: int,
-            max_steps: int, fps: int | None, width: int = 480,
-            height: int = 360) -> tuple[Any, Recording, tuple[str, ...]]:
+            max_steps: int, fps: int | None, width: int = 480, height: int = 360,
+            on_frame: Callable[[Any], None] | None = None,
+            ) -> tuple[Any, Recording, tuple[str, ...]]:
     """One episode of ``policy_spec`` with a frame every 1/fps s (no frames for None) and
-    the traces for the figures; returns the episode metrics, the recording, the motor names."""
+    the traces for the figures; returns the episode metrics, the recording, the motor names.
+    ``on_frame`` takes each frame as it is rendered (streamed to a video file, so memory does
+    not grow with the length); without it the frames are kept in the recording."""
     import numpy as np
     from tqdm import tqdm
 
@@ -100,6 +192,7 @@ def _record(policy_spec: str, env_id: str, env_kwargs: dict[str, Any], seed: int
     render = {"render_mode": "rgb_array", "width": width, "height": height} if fps else {}
     env = make_env(env_id, max_episode_steps=max_steps, **env_kwargs, **render)
     rec = Recording([], [], [], [], [], [])
+    keep = on_frame or rec.frames.append
     try:
         biped = env.unwrapped
         every = max(1, int(round(1.0 / (fps * biped.dt)))) if fps else 0
@@ -114,7 +207,8 @@ def _record(policy_spec: str, env_id: str, env_kwargs: dict[str, Any], seed: int
             rec.torques.append(biped.data.actuator_force.copy())
             rec.grf.append(np.asarray(info["grf"]).copy())
             if every and len(rec.time) % every == 1 % every:
-                rec.frames.append(env.render())
+                keep(env.render())
+                rec.n_frames += 1
 
         metrics = run_episode(env, policy, seed, on_step=on_step)
         bar.close()
@@ -124,13 +218,12 @@ def _record(policy_spec: str, env_id: str, env_kwargs: dict[str, Any], seed: int
     return metrics, rec, names
 
 
-def _write_video(frames: Sequence[Any], path: Path, fps: int) -> None:
+def _video_writer(path: Path, fps: int) -> Any:
+    """An imageio writer of ``path`` (frames are appended as they are rendered)."""
     import imageio.v2 as imageio
 
     path.parent.mkdir(parents=True, exist_ok=True)
-    with imageio.get_writer(path, fps=fps, codec="libx264", macro_block_size=8) as writer:
-        for frame in frames:
-            writer.append_data(frame)
+    return imageio.get_writer(path, fps=fps, codec="libx264", macro_block_size=8)
 
 
 def _demo_figures(rec: Recording, names: Sequence[str], out: Path) -> list[Path]:
@@ -183,11 +276,10 @@ def _walk_demo(out: Path, seconds: float, seed: int) -> int:
     steps = int(round(seconds * 100))  # the env's default 100 Hz
     kwargs = {"robot": "seven_link", "terrain": thesis_terrain("seven_link"),
               "action_mode": "residual"}
-    metrics, rec, names = _record("reference", "BTSLIPWalker-v0", kwargs, seed, steps,
-                                  VIDEO_FPS)
-    out.mkdir(parents=True, exist_ok=True)
     video = out / "seven_link_thesis.mp4"
-    _write_video(rec.frames, video, VIDEO_FPS)
+    with _video_writer(video, VIDEO_FPS) as writer:
+        metrics, rec, names = _record("reference", "BTSLIPWalker-v0", kwargs, seed, steps,
+                                      VIDEO_FPS, on_frame=writer.append_data)
     figures = _demo_figures(rec, names, out)
     print(f"seven_link on the thesis terrain, reference controller, {metrics.duration:.1f} s: "
           f"distance {metrics.distance:.2f} m, mean speed {metrics.mean_speed:.2f} m/s, "
@@ -198,6 +290,7 @@ def _walk_demo(out: Path, seconds: float, seed: int) -> int:
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
+    probe_dir(args.out, "--out")
     if args.models:
         return _models_demo(args.out)
     return _walk_demo(args.out, args.seconds, args.seed)
@@ -216,6 +309,11 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     from bipedenv.evaluation import evaluate, summarize
 
     env_id, kwargs = _env_for(args.policy, args.env_id, _json_kwargs(args.env_kwargs))
+    if args.seed + args.episodes - 1 > argtypes.MAX_SEED:
+        raise ValueError(f"--seed + --episodes - 1 must be <= {argtypes.MAX_SEED}")
+    if args.out is not None:
+        probe_file(args.out, "--out")
+    _preflight(args.policy, env_id, kwargs, args.max_steps, args.seed)
     results = evaluate(args.policy, env_id=env_id, episodes=args.episodes, seed=args.seed,
                        env_kwargs=kwargs, max_episode_steps=args.max_steps,
                        progress=not args.json)
@@ -239,14 +337,17 @@ def _cmd_eval(args: argparse.Namespace) -> int:
 
 
 def _cmd_video(args: argparse.Namespace) -> int:
+    probe_file(args.out, "--out", VIDEO_SUFFIXES)
     env_id, kwargs = _env_for(args.policy, args.env_id, _json_kwargs(args.env_kwargs))
     steps = int(round(args.seconds * 100)) if args.max_steps is None else args.max_steps
-    metrics, rec, _ = _record(args.policy, env_id, kwargs, args.seed, steps, args.fps,
-                              args.width, args.height)
-    _write_video(rec.frames, args.out, args.fps)
+    render = {"render_mode": "rgb_array", "width": args.width, "height": args.height}
+    _preflight(args.policy, env_id, kwargs, steps, args.seed, render=render)
+    with _video_writer(args.out, args.fps) as writer:
+        metrics, rec, _ = _record(args.policy, env_id, kwargs, args.seed, steps, args.fps,
+                                  args.width, args.height, on_frame=writer.append_data)
     print(f"{args.policy} on {env_id}: distance {metrics.distance:.2f} m, speed "
           f"{metrics.mean_speed:.2f} m/s, success {metrics.success} (fall: {metrics.fall})")
-    print(f"wrote {args.out} ({len(rec.frames)} frames at {args.fps} fps)")
+    print(f"wrote {args.out} ({rec.n_frames} frames at {args.fps} fps)")
     return 0
 
 
@@ -256,12 +357,23 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     policies = ([] if args.no_reference else ["reference"]) + list(args.policy)
     if not policies:
         raise ValueError("nothing to benchmark: give --policy or drop --no-reference")
+    probe_dir(args.out, "--out")
+    if args.ray_address is not None and importlib.util.find_spec("ray") is None:
+        raise ValueError("--ray-address needs ray: pip install 'bipedenv[cluster]'")
     if args.quick:
         cells = bench.quick_grid(policies)
     else:
         cells = bench.full_grid(robots=args.robots, families=args.terrains, pushes=args.pushes,
                                 policies=policies, seeds=args.seeds,
                                 max_episode_steps=args.max_steps)
+    if not cells:
+        raise ValueError(f"the grid is empty: no policy of {policies} drives a robot of "
+                         f"{args.robots}")
+    # One env per policy before any cell runs: a model must load and fit its env.
+    for policy in dict.fromkeys(c.policy for c in cells):
+        cell = next(c for c in cells if c.policy == policy)
+        env_id, kwargs = bench.cell_env(cell)
+        _preflight(policy, env_id, kwargs, cell.max_episode_steps, cell.seeds[0], "--policy")
     results = bench.run_cells(cells, workers=args.workers, ray_address=args.ray_address,
                               progress=not args.json)
     paths = bench.write_outputs(results, args.out)
@@ -281,9 +393,43 @@ def _cmd_bench_speed(args: argparse.Namespace) -> int:
     return throughput.run(args)
 
 
+def _check_train(args: argparse.Namespace) -> None:
+    """The hyperparameter file, the --set overrides and the env they describe, checked before
+    anything is written or trained."""
+    import yaml
+
+    from bipedenv.training import apply_overrides, load_hyperparams
+
+    if args.hyperparams is not None:
+        argtypes.existing_file(args.hyperparams, "--hyperparams")
+    try:
+        params = load_hyperparams(args.algo, args.env_id, args.hyperparams)
+    except (yaml.YAMLError, TypeError, AttributeError) as err:
+        raise ValueError(f"--hyperparams: {args.hyperparams} is not a YAML table keyed by env "
+                         f"id: {one_line(str(err))}") from None
+    except UnicodeDecodeError as err:
+        raise ValueError(f"--hyperparams: {args.hyperparams} is not text: {err}") from None
+    try:
+        params = apply_overrides(params, args.set)
+    except yaml.YAMLError as err:
+        raise ValueError(f"--set: a value is not YAML: {one_line(str(err))}") from None
+    env_kwargs = params.get("env_kwargs") or {}
+    if not isinstance(env_kwargs, dict):
+        raise ValueError(f"env_kwargs must be a mapping, got {env_kwargs!r}")
+    if args.mode is not None:
+        env_kwargs = {**env_kwargs, "action_mode": args.mode}
+    max_steps = params.get("max_episode_steps")
+    if max_steps is not None and (isinstance(max_steps, bool) or not isinstance(max_steps, int)
+                                  or max_steps < 1):
+        raise ValueError(f"max_episode_steps must be an integer >= 1, got {max_steps!r}")
+    _preflight("reference", args.env_id, env_kwargs, max_steps, args.seed, "env_kwargs")
+    probe_dir(args.out, "--out")
+
+
 def _cmd_train(args: argparse.Namespace) -> int:
     from bipedenv.training import train
 
+    _check_train(args)
     run = train(algo=args.algo, env_id=args.env_id, mode=args.mode, timesteps=args.timesteps,
                 seed=args.seed, out=args.out, n_envs=args.n_envs, hyperparams=args.hyperparams,
                 overrides=args.set, eval_freq=args.eval_freq, eval_episodes=args.eval_episodes,
@@ -297,13 +443,22 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
 
 def _cmd_curves(args: argparse.Namespace) -> int:
-    from bipedenv.training import plot_learning_curves
+    from matplotlib.backend_bases import FigureCanvasBase
 
+    from bipedenv.training import learning_curve, plot_learning_curves
+
+    probe_file(args.out, "--out", [f".{k}" for k in FigureCanvasBase.get_supported_filetypes()])
     groups: dict[str, list[str]] = {}
     for item in args.runs:
         label, sep, folder = item.partition("=")
-        if not sep:
+        if not sep or not label or not folder:
             raise ValueError(f"--runs takes LABEL=RUN_DIR items, got {item!r}")
+        try:
+            learning_curve(folder)
+        except (KeyError, TypeError) as err:
+            raise ValueError(f"--runs: {folder}/evaluations.csv lacks column {err}") from None
+        except (OSError, UnicodeDecodeError, csv.Error) as err:
+            raise ValueError(f"--runs: cannot read {folder}/evaluations.csv: {err}") from None
         groups.setdefault(label, []).append(folder)
     path = plot_learning_curves(groups, args.out, reference=args.reference)
     print(f"wrote {path}")
@@ -319,7 +474,7 @@ def build_parser() -> argparse.ArgumentParser:
     from bipedenv.training import ALGOS, EVAL_SEED, MODES
 
     env_ids = sorted(bipedenv.ENV_IDS)
-    parser = argparse.ArgumentParser(prog="bipedenv", description=__doc__)
+    parser = _Parser(prog="bipedenv", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
 
     demo = sub.add_parser("demo", help="walk the 7-link on the thesis terrain: video, figures",
@@ -328,8 +483,9 @@ def build_parser() -> argparse.ArgumentParser:
                           "(CoM height and speed, torques, GRF) and prints distance, speed and "
                           "success. --models renders both robots on every terrain instead.")
     demo.add_argument("--out", type=Path, default=Path("out/demo"), help="output folder")
-    demo.add_argument("--seconds", type=float, default=DEMO_SECONDS, help="walk duration (s)")
-    demo.add_argument("--seed", type=int, default=0, help="episode seed")
+    demo.add_argument("--seconds", type=video_seconds, default=DEMO_SECONDS,
+                      help=f"walk duration (s, 0.01 to {MAX_VIDEO_SECONDS:g})")
+    demo.add_argument("--seed", type=seed_int, default=0, help="episode seed")
     demo.add_argument("--models", action="store_true",
                       help="render both robots on every terrain (PNGs) instead of walking")
     demo.set_defaults(func=_cmd_demo)
@@ -344,10 +500,10 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--policy", default="reference", help=policy_help)
     ev.add_argument("--env-id", choices=env_ids, default=None, metavar="ENV_ID", help=env_help)
     ev.add_argument("--env-kwargs", default=None, help=kwargs_help)
-    ev.add_argument("--episodes", type=int, default=10, help="number of episodes")
-    ev.add_argument("--seed", type=int, default=EVAL_SEED,
+    ev.add_argument("--episodes", type=positive_int, default=10, help="number of episodes")
+    ev.add_argument("--seed", type=seed_int, default=EVAL_SEED,
                     help=f"first episode seed (default {EVAL_SEED}: not a training seed)")
-    ev.add_argument("--max-steps", type=int, default=None,
+    ev.add_argument("--max-steps", type=positive_int, default=None,
                     help="episode length in env steps (default: the env's 2000 = 20 s)")
     ev.add_argument("--json", action="store_true", help="print JSON instead of text")
     ev.add_argument("--out", type=Path, default=None, help="also write the JSON to this file")
@@ -359,13 +515,16 @@ def build_parser() -> argparse.ArgumentParser:
     video.add_argument("--env-id", choices=env_ids, default=None, metavar="ENV_ID",
                        help=env_help)
     video.add_argument("--env-kwargs", default=None, help=kwargs_help)
-    video.add_argument("--seconds", type=float, default=10.0, help="rollout length (s)")
-    video.add_argument("--max-steps", type=int, default=None,
+    video.add_argument("--seconds", type=video_seconds, default=10.0,
+                       help=f"rollout length (s, 0.01 to {MAX_VIDEO_SECONDS:g})")
+    video.add_argument("--max-steps", type=int_in(1, MAX_VIDEO_STEPS), default=None,
                        help="rollout length in env steps (overrides --seconds)")
-    video.add_argument("--seed", type=int, default=0, help="episode seed")
-    video.add_argument("--fps", type=int, default=VIDEO_FPS, help="video frame rate")
-    video.add_argument("--width", type=int, default=480, help="frame width (px)")
-    video.add_argument("--height", type=int, default=360, help="frame height (px)")
+    video.add_argument("--seed", type=seed_int, default=0, help="episode seed")
+    video.add_argument("--fps", type=int_in(1, 1000), default=VIDEO_FPS,
+                       help="video frame rate (1 to 1000)")
+    video.add_argument("--width", type=pixels, default=480, help="frame width (px, 16 to 4096)")
+    video.add_argument("--height", type=pixels, default=360,
+                       help="frame height (px, 16 to 4096)")
     video.set_defaults(func=_cmd_video)
 
     be = sub.add_parser("bench", help="benchmark grid: robots x terrains x pushes x policies",
@@ -374,7 +533,7 @@ def build_parser() -> argparse.ArgumentParser:
     be.add_argument("--quick", action="store_true", help="a small grid (seconds)")
     be.add_argument("--json", action="store_true", help="print JSON instead of the table")
     be.add_argument("--out", type=Path, default=Path("out/bench"), help="output folder")
-    be.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+    be.add_argument("--workers", type=positive_int, default=os.cpu_count() or 1,
                     help="local worker processes (default: one per CPU; 1 runs in-process)")
     be.add_argument("--ray-address", default=None,
                     help="run the cells on this Ray cluster ('auto', 'ray://host:10001', or "
@@ -384,10 +543,11 @@ def build_parser() -> argparse.ArgumentParser:
     be.add_argument("--no-reference", action="store_true", help="leave the reference out")
     be.add_argument("--robots", nargs="+", choices=ROBOTS, default=list(ROBOTS))
     be.add_argument("--terrains", nargs="+", choices=FAMILIES, default=list(FAMILIES))
-    be.add_argument("--pushes", nargs="+", type=float, default=list(PUSHES_NS),
+    be.add_argument("--pushes", nargs="+", type=nonnegative_float, default=list(PUSHES_NS),
                     help="backward push impulses on the trunk (N s; 0 = no push)")
-    be.add_argument("--seeds", type=int, default=SEEDS, help="episodes (seeds) per cell")
-    be.add_argument("--max-steps", type=int, default=BENCH_STEPS,
+    be.add_argument("--seeds", type=positive_int, default=SEEDS,
+                    help="episodes (seeds) per cell")
+    be.add_argument("--max-steps", type=positive_int, default=BENCH_STEPS,
                     help="episode length in env steps (100 per second)")
     be.set_defaults(func=_cmd_bench)
 
@@ -406,20 +566,26 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--algo", choices=ALGOS, default="ppo")
     tr.add_argument("--mode", choices=MODES, default=None,
                     help="action mode (default: the yml's env_kwargs, residual)")
-    tr.add_argument("--timesteps", type=int, default=None, help="budget (default: n_timesteps)")
+    tr.add_argument("--timesteps", type=positive_int, default=None,
+                    help="budget (default: n_timesteps)")
     tr.add_argument("--env-id", choices=env_ids, default=DEFAULT_ENV_ID, metavar="ENV_ID",
                     help=f"choices: {', '.join(env_ids)}")
-    tr.add_argument("--seed", type=int, default=0)
+    tr.add_argument("--seed", type=train_seed, default=0)
     tr.add_argument("--out", type=Path, default=Path("runs/ppo"), help="output folder")
-    tr.add_argument("--n-envs", type=int, default=None, help="parallel envs (SubprocVecEnv)")
+    tr.add_argument("--n-envs", type=int_in(1, MAX_N_ENVS), default=None,
+                    help=f"parallel envs (SubprocVecEnv, at most {MAX_N_ENVS})")
     tr.add_argument("--hyperparams", type=Path, default=None, help="a yml file to use instead")
     tr.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="override a hyperparameter (dotted keys, YAML values), e.g. "
                     "env_kwargs.residual_scale=0.3; repeatable")
-    tr.add_argument("--eval-freq", type=int, default=10_000, help="steps between evaluations")
-    tr.add_argument("--eval-episodes", type=int, default=5, help="episodes per evaluation")
-    tr.add_argument("--eval-max-steps", type=int, default=1000, help="evaluation episode length")
-    tr.add_argument("--checkpoint-freq", type=int, default=50_000, help="steps between saves")
+    tr.add_argument("--eval-freq", type=positive_int, default=10_000,
+                    help="steps between evaluations")
+    tr.add_argument("--eval-episodes", type=positive_int, default=5,
+                    help="episodes per evaluation")
+    tr.add_argument("--eval-max-steps", type=positive_int, default=1000,
+                    help="evaluation episode length")
+    tr.add_argument("--checkpoint-freq", type=positive_int, default=50_000,
+                    help="steps between saves")
     tr.add_argument("--no-progress", action="store_true", help="no progress bar")
     tr.set_defaults(func=_cmd_train)
 
@@ -427,7 +593,7 @@ def build_parser() -> argparse.ArgumentParser:
     cu.add_argument("--runs", nargs="+", required=True, metavar="LABEL=RUN_DIR",
                     help="run folders by label; runs with the same label are averaged")
     cu.add_argument("--out", type=Path, default=Path("out/learning_curves.png"), help="figure")
-    cu.add_argument("--reference", type=float, default=None,
+    cu.add_argument("--reference", type=float_in(0.0, 1.0), default=None,
                     help="the reference controller's success rate, drawn as a line")
     cu.set_defaults(func=_cmd_curves)
     return parser
@@ -439,8 +605,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args))
     except ValueError as err:
-        parser.error(str(err))
-    return 2
+        # The subcommand's name leads the one line, as for argparse's own errors.
+        prog = f"{parser.prog} {args.command}"
+        parser.exit(2, f"{prog}: error: {one_line(str(err))} (see {prog} --help)\n")
 
 
 if __name__ == "__main__":

@@ -23,6 +23,7 @@ import mujoco
 import numpy as np
 
 import bipedenv  # noqa: F401  (registers the envs)
+from bipedenv.argtypes import float_in, int_in
 from bipedenv.controllers.fast_bench import controller_costs, seconds_per_call
 from bipedenv.controllers.reference import set_initial_state
 from bipedenv.models import ROBOTS
@@ -413,8 +414,10 @@ def table(results: dict[str, Any]) -> str:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--seconds", type=float, default=5.0, help="timing budget per probe")
-    parser.add_argument("--rounds", type=int, default=5, help="interleaved timing rounds")
+    parser.add_argument("--seconds", type=float_in(0.01, 3600.0), default=5.0,
+                        help="timing budget per probe (s, at most an hour)")
+    parser.add_argument("--rounds", type=int_in(1, 1000), default=5,
+                        help="interleaved timing rounds")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--skip-vector", action="store_true", help="skip the vector-env rows")
     parser.add_argument("--robot", action="append", choices=ROBOTS,
