@@ -15,14 +15,19 @@ import mujoco
 import numpy as np
 
 from bipedenv.terrain import Flat, HeightfieldGrid, HeightProfile, Terrain, sample
+from bipedenv.validation import real
 
 __all__ = [
-    "ROBOTS", "BipedModel", "RobotInfo", "build_model", "build_spec", "mjcf_text", "robot_info",
+    "MAX_FRICTION", "ROBOTS", "BipedModel", "RobotInfo", "build_model", "build_spec", "mjcf_text",
+    "robot_info",
 ]
 
 _ASSET_PACKAGE = "bipedenv.assets.mjcf"
 _INCLUDES = ("common.xml",)
 TERRAIN_NAME = "terrain"
+# Ground friction coefficients are checked against (0, MAX_FRICTION]: rubber on concrete is
+# about 1; far larger values only make MuJoCo's contact solve ill-conditioned.
+MAX_FRICTION = 10.0
 # Terrain contacts: the terrain geom has the higher priority, so its friction and contact
 # parameters decide every foot contact (MuJoCo otherwise takes the max friction of the pair).
 _TERRAIN_PRIORITY = 1
@@ -177,8 +182,7 @@ class BipedModel:
 
 
 def _check_friction(friction: float) -> None:
-    if not np.isfinite(friction) or friction <= 0:
-        raise ValueError(f"friction must be a finite number > 0, got {friction!r}")
+    real("friction", friction, low=0.0, high=MAX_FRICTION, low_open=True)
 
 
 def build_model(

@@ -12,19 +12,17 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from bipedenv.models import BipedModel
+from bipedenv.models import MAX_FRICTION, BipedModel
+from bipedenv.validation import pair
 
 __all__ = ["DynamicsParams", "Randomization", "nominal_params", "randomize", "sample"]
 
 Range = tuple[float, float]
 
 
-def _check_range(name: str, bounds: Range | None, positive: bool = True) -> None:
-    if bounds is None:
-        return
-    lo, hi = (float(b) for b in bounds)
-    if not (np.isfinite(lo) and np.isfinite(hi) and lo <= hi and (lo > 0 or not positive)):
-        raise ValueError(f"{name} must be None or (low, high) with 0 < low <= high, got {bounds!r}")
+# Bounds of the scale factors: a body 100x lighter or heavier, a motor 100x weaker or stronger,
+# is far outside any randomisation that keeps a walker's controller meaningful.
+SCALE_BOUNDS: Range = (0.01, 100.0)
 
 
 @dataclass(frozen=True)
@@ -41,9 +39,14 @@ class Randomization:
     motor_strength: Range | None = None
 
     def __post_init__(self) -> None:
-        _check_range("friction_range", self.friction)
-        _check_range("mass_scale_range", self.mass_scale)
-        _check_range("motor_strength_range", self.motor_strength)
+        # Checked and stored as float pairs (low <= high: equal bounds fix the value).
+        checks = (("friction", "friction_range", (0.0, MAX_FRICTION), True),
+                  ("mass_scale", "mass_scale_range", SCALE_BOUNDS, False),
+                  ("motor_strength", "motor_strength_range", SCALE_BOUNDS, False))
+        for attr, name, (lo, hi), low_open in checks:
+            value = pair(name, getattr(self, attr), low=lo, high=hi, low_open=low_open,
+                         equal=True, none=True)
+            object.__setattr__(self, attr, value)
 
     @property
     def enabled(self) -> bool:

@@ -22,6 +22,8 @@ from typing import Any, ClassVar
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
+from bipedenv.validation import flag, integer, real
+
 __all__ = [
     "TERRAINS",
     "Flat",
@@ -38,14 +40,29 @@ __all__ = [
 ]
 
 
-def _check_non_negative(name: str, value: float) -> None:
-    if not math.isfinite(value) or value < 0:
-        raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+# Bounds on the terrain parameters: far beyond any terrain a planar walker can use, tight
+# enough that no argument can make a terrain or its hfield take unbounded time or memory.
+MAX_FEATURE_HEIGHT = 1.0  # m: amplitude, offset, step height
+MAX_EXTENT = 2000.0  # m: patch lengths, ramps, feature starts, the grid's ends
+# The Rough lattice has length / (correlation_length / 4) points: at the 5 mm hfield
+# resolution (finer noise is not representable anyway) a 2 km patch is 1.6 M points.
+MIN_CORRELATION_LENGTH = 0.005  # m
+MAX_CORRELATION_LENGTH = 100.0  # m
+MAX_FREQUENCY = 1000.0  # rad/m (the thesis patch has 20)
+MIN_STEP_LENGTH = 0.01  # m: a stair tread
+MAX_STEPS = 1_000_000
+MAX_SLOPE_DEGREES = 45.0
+# The hfield has 3 rows of ncol float32: 1 M columns is 12 MB (the default grid has 8001).
+MAX_HFIELD_COLUMNS = 1_000_000
+MIN_RESOLUTION = 0.001  # m
 
 
-def _check_positive(name: str, value: float) -> None:
-    if not math.isfinite(value) or value <= 0:
-        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+def _check_height(name: str, value: float) -> None:
+    real(name, value, low=0.0, high=MAX_FEATURE_HEIGHT)
+
+
+def _check_start(value: float) -> None:
+    real("start", value, low=-MAX_EXTENT, high=MAX_EXTENT)
 
 
 class Terrain(ABC):
@@ -95,10 +112,11 @@ class ThesisSine(Terrain):
     length: float = 25.0
 
     def __post_init__(self) -> None:
-        _check_non_negative("amplitude", self.amplitude)
-        _check_non_negative("offset", self.offset)
-        _check_positive("frequency", self.frequency)
-        _check_non_negative("length", self.length)
+        _check_height("amplitude", self.amplitude)
+        _check_height("offset", self.offset)
+        real("frequency", self.frequency, low=0.0, high=MAX_FREQUENCY, low_open=True)
+        _check_start(self.start)
+        real("length", self.length, low=0.0, high=MAX_EXTENT)
 
     def heights(self, x: np.ndarray) -> np.ndarray:
         x = np.asarray(x, dtype=float)
@@ -126,12 +144,13 @@ class Rough(Terrain):
     _lattice: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        _check_non_negative("amplitude", self.amplitude)
-        _check_positive("correlation_length", self.correlation_length)
-        _check_positive("length", self.length)
-        _check_non_negative("ramp", self.ramp)
-        if not isinstance(self.seed, int | np.integer):
-            raise ValueError(f"seed must be an int, got {self.seed!r}")
+        _check_height("amplitude", self.amplitude)
+        real("correlation_length", self.correlation_length, low=MIN_CORRELATION_LENGTH,
+             high=MAX_CORRELATION_LENGTH)
+        _check_start(self.start)
+        real("length", self.length, low=0.0, high=MAX_EXTENT, low_open=True)
+        real("ramp", self.ramp, low=0.0, high=MAX_EXTENT)
+        integer("seed", self.seed, low=0)  # numpy's generators take seeds >= 0
         spacing = self.correlation_length / 4.0
         n = int(math.ceil(self.length / spacing)) + 1
         noise = np.random.default_rng(int(self.seed)).standard_normal(n)
@@ -173,10 +192,11 @@ class Steps(Terrain):
     descending: bool = False
 
     def __post_init__(self) -> None:
-        _check_non_negative("height", self.height)
-        _check_positive("length", self.length)
-        if self.n_steps is not None and self.n_steps < 0:
-            raise ValueError(f"n_steps must be None or >= 0, got {self.n_steps!r}")
+        _check_height("height", self.height)
+        real("length", self.length, low=MIN_STEP_LENGTH, high=MAX_EXTENT)
+        _check_start(self.start)
+        integer("n_steps", self.n_steps, low=0, high=MAX_STEPS, none=True)
+        flag("descending", self.descending)
 
     def heights(self, x: np.ndarray) -> np.ndarray:
         x = np.asarray(x, dtype=float)
@@ -196,8 +216,9 @@ class Slope(Terrain):
     start: float = 1.5
 
     def __post_init__(self) -> None:
-        if not math.isfinite(self.degrees) or abs(self.degrees) >= 45.0:
-            raise ValueError(f"degrees must be finite and within (-45, 45), got {self.degrees!r}")
+        real("degrees", self.degrees, low=-MAX_SLOPE_DEGREES, high=MAX_SLOPE_DEGREES,
+             low_open=True, high_open=True)
+        _check_start(self.start)
 
     def heights(self, x: np.ndarray) -> np.ndarray:
         x = np.asarray(x, dtype=float)
@@ -220,7 +241,10 @@ def make_terrain(name: str, **params: Any) -> Terrain:
         raise ValueError(
             f"unknown parameter(s) {unknown} for terrain {name!r}; valid parameters: {valid}"
         )
-    return cls(**params)
+    try:
+        return cls(**params)
+    except ValueError as err:  # name the terrain: "start" alone does not say whose start
+        raise type(err)(f"terrain {name!r}: {err}") from err
 
 
 def thesis_terrain(robot: str) -> ThesisSine:
@@ -247,12 +271,19 @@ class HeightfieldGrid:
     min_elevation: float = 0.5
 
     def __post_init__(self) -> None:
+        real("x_min", self.x_min, low=-MAX_EXTENT, high=MAX_EXTENT)
+        real("x_max", self.x_max, low=-MAX_EXTENT, high=MAX_EXTENT)
         if not self.x_max > self.x_min:
             raise ValueError(f"x_max ({self.x_max}) must exceed x_min ({self.x_min})")
-        _check_positive("resolution", self.resolution)
-        _check_positive("half_width", self.half_width)
-        _check_positive("base", self.base)
-        _check_positive("min_elevation", self.min_elevation)
+        real("resolution", self.resolution, low=MIN_RESOLUTION, high=1.0)
+        real("half_width", self.half_width, low=0.0, high=10.0, low_open=True)
+        real("base", self.base, low=0.0, high=10.0, low_open=True)
+        real("min_elevation", self.min_elevation, low=0.0, high=100.0, low_open=True)
+        if self.ncol > MAX_HFIELD_COLUMNS:
+            raise ValueError(
+                f"the heightfield grid from x_min={self.x_min} to x_max={self.x_max} at "
+                f"resolution {self.resolution} m has {self.ncol} columns; at most "
+                f"MAX_HFIELD_COLUMNS = {MAX_HFIELD_COLUMNS}")
 
     @property
     def ncol(self) -> int:
@@ -310,10 +341,10 @@ class HeightProfile:
         grid = self.grid
         last = len(values) - 1
         u = (x - grid.x_min) / grid.spacing
-        if u <= 0.0:
-            return values[0]
-        if u >= last:
+        if u >= last:  # also +inf
             return values[last]
+        if not u > 0.0:  # also -inf and NaN (a blown-up state)
+            return values[0] if u == u else math.nan
         i = int(u)
         frac = u - i
         return values[i] + frac * (values[i + 1] - values[i])

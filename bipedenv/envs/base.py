@@ -8,9 +8,11 @@ that specifies the env; this module keeps the code. Observables come from
 
 from __future__ import annotations
 
+import logging
 import math
 import os
 import sys
+import threading
 from collections.abc import Sequence
 from importlib import resources
 from typing import Any
@@ -22,14 +24,16 @@ from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
 
 from bipedenv import rewards
 from bipedenv.controllers.kernels import add_clip
+from bipedenv.controllers.mapping import MAPPINGS
 from bipedenv.envs.pushes import Push, PushGenerator, as_push
 from bipedenv.envs.reference import ACTION_MODES, Reference, phase_names
-from bipedenv.models import ROBOTS, TERRAIN_NAME, BipedModel, build_model
+from bipedenv.models import MAX_FRICTION, ROBOTS, TERRAIN_NAME, BipedModel, build_model
 from bipedenv.physics import BipedPhysics
 from bipedenv.randomize import Randomization, nominal_params, randomize, sample
 from bipedenv.steploop import AVAILABLE as STEP_LOOP_AVAILABLE
 from bipedenv.steploop import StepLoop
-from bipedenv.terrain import Terrain, make_terrain
+from bipedenv.terrain import MAX_EXTENT, HeightfieldGrid, Terrain, make_terrain
+from bipedenv.validation import ArgumentTypeError, choice, flag, integer, pair, real
 
 __all__ = ["BipedEnv", "INITIAL_STATES"]
 
@@ -64,17 +68,70 @@ _UNSTABLE_WARNINGS = (
 )
 
 
+# Bounds of the numeric arguments (checked at construction, named in the error message): far
+# outside anything useful, tight enough that no value makes a step hang, allocate without bound
+# or give a non-finite reward.
+MAX_FRAME_SKIP = 1000  # physics steps per policy step (1 s)
+MAX_RENDER_SIZE = 8192  # pixels, width and height
+MAX_WEIGHT = 1e6  # |reward weight|: the weighted terms and their sum stay finite
+# Above 2 the clip to the torque limits makes every residual_scale the same.
+MAX_RESIDUAL_SCALE = 2.0
+SPEED_TOLERANCE_BOUNDS = (1e-3, 100.0)  # m/s
+MAX_RESET_NOISE = 1.0  # rad, rad/s
+MAX_SCAN_POINTS = 1000
+MAX_SCAN_SPACING = 10.0  # m
+# The ground's far end (x, m): the default grid's. terrain_x_max moves it (2 m to MAX_EXTENT).
+DEFAULT_TERRAIN_X_MAX = HeightfieldGrid().x_max
+MIN_TERRAIN_X_MAX = 2.0
+
+
+# MuJoCo's warnings (e.g. "Nan, Inf or huge value in QACC ... The simulation is unstable")
+# go to the "bipedenv" logger instead of stdout and MUJOCO_LOG.TXT in the working directory,
+# and are counted per thread for info["mujoco_warnings"]. The logger has a NullHandler, so they
+# are silent until the application configures logging. A handler someone installed before this
+# import is kept (then the count stays 0).
+LOGGER = logging.getLogger("bipedenv")
+LOGGER.addHandler(logging.NullHandler())
+
+
+class _WarningCount(threading.local):
+    """MuJoCo warnings issued in this thread: the handler runs in the thread calling MuJoCo."""
+
+    n = 0
+
+
+_MUJOCO_WARNINGS = _WarningCount()
+
+
+def _on_mujoco_warning(message: str) -> None:
+    _MUJOCO_WARNINGS.n += 1
+    LOGGER.warning("MuJoCo: %s", message)
+
+
+if mujoco.get_mju_user_warning() is None:
+    mujoco.set_mju_user_warning(_on_mujoco_warning)
+
+
 def _choice(name: str, value: Any, choices: Sequence[Any]) -> Any:
-    if value not in choices:
-        raise ValueError(f"unknown {name} {value!r}; valid choices: {list(choices)}")
-    return value
+    return choice(name, value, choices)
 
 
-def _range(name: str, value: Sequence[float]) -> tuple[float, float]:
-    lo, hi = (float(v) for v in value)
-    if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
-        raise ValueError(f"{name} must be (low, high) with low < high, got {value!r}")
-    return lo, hi
+def _copy_model(dst: mujoco.MjModel, src: mujoco.MjModel) -> None:
+    """Every array of ``src`` into ``dst`` (a model compiled from the same arguments, so of the
+    same sizes), in place: everything holding ``dst`` (renderer, physics views, the compiled
+    step loop) sees the change. Randomisation and a redrawn terrain change only arrays."""
+    for name in dir(src):
+        if name.startswith("_"):
+            continue
+        value = getattr(src, name)
+        if isinstance(value, np.ndarray) and value.size:
+            getattr(dst, name)[...] = value
+
+
+def _range(name: str, value: Any) -> tuple[float, float]:
+    bounds = pair(name, value)
+    assert bounds is not None
+    return bounds
 
 
 class BipedEnv(MujocoEnv, utils.EzPickle):
@@ -120,9 +177,11 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         reference_params: Any = None,
         mapping: str = "jt",
         reference_in_loop: bool | None = None,
+        terrain_x_max: float = DEFAULT_TERRAIN_X_MAX,
     ) -> None:
         # First statement: locals() holds exactly the arguments, which EzPickle rebuilds from.
         utils.EzPickle.__init__(self, **{k: v for k, v in locals().items() if k != "self"})
+        self._closed = False
         self._robot = _choice("robot", robot, ROBOTS)
         self._action_mode = _choice("action_mode", action_mode, ACTION_MODES)
         self._initial_state = _choice("initial_state", initial_state, INITIAL_STATES)
@@ -131,6 +190,11 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
                              f"choices here: {list(RENDER_MODES)}")
         if render_mode is not None:
             _choice("render_mode", render_mode, ("human", *RENDER_MODES))
+        if terrain_kwargs is not None and (not isinstance(terrain_kwargs, dict) or not all(
+                isinstance(k, str) for k in terrain_kwargs)):
+            raise ArgumentTypeError(
+                f"terrain_kwargs must be None or a dict of terrain parameters by name, got "
+                f"{terrain_kwargs!r}")
         if isinstance(terrain, Terrain):
             if terrain_kwargs:
                 raise ValueError("terrain_kwargs apply to a terrain name, not a Terrain object")
@@ -138,10 +202,10 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         elif isinstance(terrain, str):
             self._terrain = make_terrain(terrain, **(terrain_kwargs or {}))
         else:
-            raise ValueError(
+            raise ArgumentTypeError(
                 f"terrain must be a name or a bipedenv.terrain.Terrain, got {terrain!r}")
-        if reference_in_loop not in (None, True, False):
-            raise ValueError(
+        if reference_in_loop is not None and not isinstance(reference_in_loop, bool | np.bool_):
+            raise ArgumentTypeError(
                 f"reference_in_loop must be None, True or False, got {reference_in_loop!r}")
         if reference_in_loop is None:
             # Torque mode is raw torques, like Gymnasium's MuJoCo envs: by default it pays
@@ -152,39 +216,52 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
             raise ValueError("reference_in_loop=False is only valid with action_mode='torque': "
                              "the residual is added to the reference controller's torques")
         self._reference_in_loop = bool(reference_in_loop)
-        if not isinstance(frame_skip, int | np.integer) or frame_skip < 1:
-            raise ValueError(f"frame_skip must be an int >= 1, got {frame_skip!r}")
-        for name, value in (("speed_tolerance", speed_tolerance),
-                            ("residual_scale", residual_scale)):
-            if not (np.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
-        if target_speed is not None and not np.isfinite(target_speed):
-            raise ValueError(f"target_speed must be None or finite, got {target_speed!r}")
-        if not (np.isfinite(reset_noise_scale) and reset_noise_scale >= 0):
-            raise ValueError(f"reset_noise_scale must be >= 0, got {reset_noise_scale!r}")
-        if not isinstance(terrain_scan_points, int | np.integer) or terrain_scan_points < 0:
-            raise ValueError(
-                f"terrain_scan_points must be an int >= 0, got {terrain_scan_points!r}")
-        if not (np.isfinite(terrain_scan_spacing) and terrain_scan_spacing > 0):
-            raise ValueError(f"terrain_scan_spacing must be > 0, got {terrain_scan_spacing!r}")
-
-        self._forward_reward_weight = float(forward_reward_weight)
-        self._target_speed = None if target_speed is None else float(target_speed)
-        self._speed_tolerance = float(speed_tolerance)
-        self._healthy_reward = float(healthy_reward)
-        self._ctrl_cost_weight = float(ctrl_cost_weight)
-        self._residual_cost_weight = float(residual_cost_weight)
-        self._residual_scale = float(residual_scale)
+        # Every number is a finite real within its bounds, every flag a bool (one rule,
+        # bipedenv.validation), checked here before anything is built.
+        frame_skip = integer("frame_skip", frame_skip, low=1, high=MAX_FRAME_SKIP)
+        integer("width", width, low=1, high=MAX_RENDER_SIZE)
+        integer("height", height, low=1, high=MAX_RENDER_SIZE)
+        if not isinstance(camera_name, str):
+            raise ArgumentTypeError(f"camera_name must be a camera name, got {camera_name!r}")
+        weight = {"low": -MAX_WEIGHT, "high": MAX_WEIGHT}
+        self._forward_reward_weight = real("forward_reward_weight", forward_reward_weight,
+                                           **weight)
+        self._healthy_reward = real("healthy_reward", healthy_reward, **weight)
+        # Costs: >= 0, so a cost never turns into a reward for torque.
+        self._ctrl_cost_weight = real("ctrl_cost_weight", ctrl_cost_weight, low=0.0,
+                                      high=MAX_WEIGHT)
+        self._residual_cost_weight = real("residual_cost_weight", residual_cost_weight,
+                                          low=0.0, high=MAX_WEIGHT)
+        self._target_speed = real("target_speed", target_speed, low=-_MAX_SPEED,
+                                  high=_MAX_SPEED, none=True)
+        self._speed_tolerance = real("speed_tolerance", speed_tolerance,
+                                     low=SPEED_TOLERANCE_BOUNDS[0],
+                                     high=SPEED_TOLERANCE_BOUNDS[1])
+        self._residual_scale = real("residual_scale", residual_scale, low=0.0,
+                                    high=MAX_RESIDUAL_SCALE, low_open=True)
         self._healthy_pitch_range = _range("healthy_pitch_range", healthy_pitch_range)
-        self._reset_noise_scale = float(reset_noise_scale)
-        self._friction = float(friction)
+        if healthy_height_range is not None:
+            _range("healthy_height_range", healthy_height_range)  # before the build
+        self._reset_noise_scale = real("reset_noise_scale", reset_noise_scale, low=0.0,
+                                       high=MAX_RESET_NOISE)
+        self._friction = real("friction", friction, low=0.0, high=MAX_FRICTION, low_open=True)
         self._randomization = Randomization(friction_range, mass_scale_range, motor_strength_range)
-        self._exclude_x_position = bool(exclude_x_position)
-        self._frame_skip = int(frame_skip)
-        self._scan_offsets = terrain_scan_spacing * np.arange(1, terrain_scan_points + 1)
+        self._exclude_x_position = flag("exclude_x_position", exclude_x_position)
+        self._frame_skip = frame_skip
+        scan_points = integer("terrain_scan_points", terrain_scan_points, low=0,
+                              high=MAX_SCAN_POINTS)
+        scan_spacing = real("terrain_scan_spacing", terrain_scan_spacing, low=0.0,
+                            high=MAX_SCAN_SPACING, low_open=True)
+        self._scan_offsets = scan_spacing * np.arange(1, scan_points + 1)
+        self._terrain_x_max = real("terrain_x_max", terrain_x_max, low=MIN_TERRAIN_X_MAX,
+                                   high=MAX_EXTENT)
+        _choice("mapping", mapping, MAPPINGS)
+        if isinstance(pushes, str | bytes | dict) or not isinstance(pushes, Sequence):
+            raise ArgumentTypeError(
+                f"pushes must be a list of Push or dicts {{time, force, duration, body}}, got "
+                f"{pushes!r}")
         self._pushes = PushGenerator(
-            [as_push(p) for p in pushes], push_rate, _range("push_magnitude_range",
-                                                            push_magnitude_range),
+            [as_push(p) for p in pushes], push_rate, push_magnitude_range,
             push_duration, push_body, push_start,
         )
 
@@ -222,6 +299,10 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
             healthy_height_range if healthy_height_range is not None
             else (0.5 * leg_length, 1.5 * leg_length),
         )
+        # The ground ends at the grid's ends: the episode is truncated once the hip comes
+        # within a leg length of either (no foot can then reach past the edge).
+        grid = self.biped.profile.grid
+        self._x_inside = (grid.x_min + leg_length, grid.x_max - leg_length)
         self._reference = Reference(self.biped, reference_params, mapping)
         self._phase_names = phase_names(self._robot)
         self._phase_index = {p: i for i, p in enumerate(self._phase_names)}
@@ -252,7 +333,8 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
 
     # --- construction ------------------------------------------------------------------------
     def _initialize_simulation(self) -> tuple[mujoco.MjModel, mujoco.MjData]:
-        self.biped: BipedModel = build_model(self._robot, self._terrain, friction=self._friction)
+        self.biped: BipedModel = build_model(self._robot, self._terrain, friction=self._friction,
+                                             grid=HeightfieldGrid(x_max=self._terrain_x_max))
         model = self.biped.model
         model.vis.global_.offwidth = max(model.vis.global_.offwidth, self.width)
         model.vis.global_.offheight = max(model.vis.global_.offheight, self.height)
@@ -327,6 +409,7 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
 
     # --- episode -----------------------------------------------------------------------------
     def reset_model(self) -> np.ndarray:
+        self._check_open("reset")
         model, data, rng = self.model, self.data, self.np_random
         if self._terrain.is_random:
             self.biped.set_terrain(self._terrain.reseeded(int(rng.integers(2**31 - 1))))
@@ -355,17 +438,24 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         return self._info(fall="", unstable=False, x_velocity=0.0)
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        if self._closed:
+            self._check_open("step")
         act = self._check_action(action)
         phys = self.physics
         x_before = phys.hip_x
+        warnings_before = _MUJOCO_WARNINGS.n
         ctrl_cost, unstable = self._simulate(act)
         # No mj_forward here: the observation reads qpos/qvel (current) and the contacts of the
         # last physics step (as the controller and MuJoCo's sensors see them); a forward pass
         # per policy step would cost more than half an mj_step for nothing the loop needs.
         self._contacts = phys.scan_contacts(forces=False)
+        # A blown-up state may hold NaN/inf: the terrain lookup returns NaN for it (never
+        # raises), and the instability decides the episode end before any height check.
         self._trunk_height = phys.trunk_height()
         fall = "sim_unstable" if unstable else self._fall_cause()
         terminated = bool(fall)
+        lo, hi = self._x_inside
+        terrain_end = not terminated and not lo <= phys.hip_x <= hi
         x_velocity = 0.0 if unstable else rewards.forward_progress(x_before, phys.hip_x, self.dt)
 
         if self._target_speed is None or unstable:  # a blow-up earns no tracking reward
@@ -382,16 +472,86 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         reward = terms["reward_forward"] + terms["reward_alive"] + terms["reward_ctrl"]
         reward += terms["reward_residual"]
         obs = self._get_obs()
-        info = {**self._info(fall, unstable, x_velocity), **terms}
+        info = {**self._info(fall, unstable, x_velocity, terrain_end,
+                             _MUJOCO_WARNINGS.n - warnings_before), **terms}
         if self.render_mode == "human":
             self.render()
-        return obs, float(reward), terminated, False, info
+        return obs, float(reward), terminated, terrain_end, info
+
+    def _check_open(self, method: str) -> None:
+        if self._closed:
+            raise RuntimeError(f"{method}() on a closed env: close() freed it; make a new env "
+                               f"(gymnasium.make) to go on")
+
+    def close(self) -> None:
+        """Free the renderer; the env refuses ``step`` and ``reset`` afterwards."""
+        self._closed = True
+        super().close()
+
+    # --- copies ------------------------------------------------------------------------------
+    def __getstate__(self) -> dict[str, Any]:
+        """The constructor arguments (as EzPickle keeps them) and the episode's state, so that
+        ``copy.deepcopy`` and pickle give an env that continues the episode exactly."""
+        state = utils.EzPickle.__getstate__(self)
+        state["episode"] = {
+            # The model: randomisation and a redrawn terrain change it in place.
+            "model": self.model,
+            # All of MjData (state, warm start, contacts, warning counters, ...): copied back
+            # whole, so the next step is the one the original takes, without an mj_forward.
+            "data": self.data,
+            "profile": self.biped.profile,
+            "friction": self.biped.friction,
+            "controller": self._reference.controller,
+            "phases": self._reference._phases,
+            "pushes": self._pushes,
+            "np_random": self._np_random,
+            "np_random_seed": self._np_random_seed,
+            "contacts": self._contacts,
+            "trunk_height": self._trunk_height,
+            "reference_ctrl": self._reference_ctrl,
+            "push_force": self._push_force,
+            "warnings0": self._warnings0,
+            "residual_scale": self._residual_scale,  # a training ramp may change it
+            "closed": self._closed,
+        }
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        # Built in place from the arguments (not EzPickle's way, which builds another env and
+        # copies its __dict__, leaving anything bound to that other object), then the episode
+        # state is written over the fresh one.
+        type(self).__init__(self, *state["_ezpickle_args"], **state["_ezpickle_kwargs"])
+        episode = state.get("episode")
+        if episode is None:  # pickled by EzPickle alone: a fresh env, as before
+            return
+        _copy_model(self.model, episode["model"])
+        # Into this env's own MjData (same object, same buffers): every view onto it stays valid.
+        mujoco.mj_copyData(self.data, self.model, episode["data"])
+        self.biped.profile = episode["profile"]
+        self.biped.friction = episode["friction"]
+        self._reference.restore(episode["controller"], episode["phases"])
+        self._pushes = episode["pushes"]
+        self._np_random = episode["np_random"]
+        self._np_random_seed = episode["np_random_seed"]
+        self._contacts = episode["contacts"]
+        self._trunk_height = episode["trunk_height"]
+        self._reference_ctrl[:] = episode["reference_ctrl"]
+        self._push_force[:] = episode["push_force"]
+        self._warnings0 = episode["warnings0"]
+        self._residual_scale = episode["residual_scale"]
+        self._closed = episode["closed"]
 
     def _check_action(self, action: Any) -> np.ndarray:
         try:
-            act = np.asarray(action, dtype=np.float64)
+            act = np.asarray(action)
         except (TypeError, ValueError) as err:
             raise ValueError(f"action must be a numeric array, got {action!r}") from err
+        if act.dtype.kind not in "iuf":
+            # Real numbers only: a complex action would lose its imaginary part and a bool
+            # array would read as 0/1 torques without a word.
+            raise ValueError(f"action must be a numeric array of real numbers (int or float), "
+                             f"got dtype {act.dtype}: {action!r}")
+        act = act.astype(np.float64, copy=False)
         if act.shape != self.action_space.shape:
             raise ValueError(
                 f"action has shape {act.shape}, expected {self.action_space.shape} "
@@ -573,7 +733,8 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
             out[i * n + self._phase_index[p]] = 1.0
         return out
 
-    def _info(self, fall: str, unstable: bool, x_velocity: float) -> dict[str, Any]:
+    def _info(self, fall: str, unstable: bool, x_velocity: float, terrain_end: bool = False,
+              mujoco_warnings: int = 0) -> dict[str, Any]:
         phys = self.physics
         return {
             "time": float(self.data.time),
@@ -589,6 +750,8 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
             "push_force": self._push_force.copy(),
             "fall": fall,
             "sim_unstable": unstable,
+            "terrain_end": terrain_end,
+            "mujoco_warnings": mujoco_warnings,
         }
 
     # --- rendering ---------------------------------------------------------------------------

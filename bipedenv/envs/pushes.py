@@ -12,7 +12,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Push", "PushGenerator"]
+from bipedenv.validation import ArgumentTypeError, pair, real
+
+__all__ = ["MAX_PUSH_FORCE", "MAX_PUSH_RATE", "MAX_PUSH_TIME", "Push", "PushGenerator"]
+
+# Bounds: a 10 kN push or 100 pushes per second is far beyond any perturbation test of a
+# 30-odd kg walker; times are episode seconds (a day is far past any episode).
+MAX_PUSH_FORCE = 1e4  # N, per component and for the random magnitude
+MAX_PUSH_RATE = 100.0  # pushes per second
+MAX_PUSH_TIME = 86400.0  # s: push times, durations, push_start
 
 
 @dataclass(frozen=True)
@@ -25,11 +33,18 @@ class Push:
     body: str = "trunk"
 
     def __post_init__(self) -> None:
-        values = (self.time, self.duration, *self.force)
-        if len(self.force) != 2 or not all(math.isfinite(v) for v in values):
-            raise ValueError(f"a push needs finite time, duration and (fx, fz), got {self!r}")
-        if self.duration <= 0 or self.time < 0:
-            raise ValueError(f"a push needs time >= 0 and duration > 0, got {self!r}")
+        real("push time", self.time, low=0.0, high=MAX_PUSH_TIME)
+        real("push duration", self.duration, low=0.0, high=MAX_PUSH_TIME, low_open=True)
+        force = self.force
+        if isinstance(force, str | bytes) or not isinstance(force, Sequence | np.ndarray):
+            raise ArgumentTypeError(f"push force must be (fx, fz) in N, got {force!r}")
+        if len(force) != 2:
+            raise ValueError(f"push force must be (fx, fz) in N: two numbers, got {force!r}")
+        fx = real("push force fx", force[0], low=-MAX_PUSH_FORCE, high=MAX_PUSH_FORCE)
+        fz = real("push force fz", force[1], low=-MAX_PUSH_FORCE, high=MAX_PUSH_FORCE)
+        if not isinstance(self.body, str):
+            raise ArgumentTypeError(f"push body must be a body name, got {self.body!r}")
+        object.__setattr__(self, "force", (fx, fz))
 
     def active(self, t: float) -> bool:
         return self.time <= t < self.time + self.duration
@@ -40,11 +55,15 @@ def as_push(item: Push | dict) -> Push:
     if isinstance(item, Push):
         return item
     if isinstance(item, dict):
-        unknown = sorted(set(item) - {"time", "force", "duration", "body"})
+        unknown = sorted(set(item) - {"time", "force", "duration", "body"}, key=str)
         if unknown:
             raise ValueError(f"unknown push field(s) {unknown}; valid: time, force, duration, body")
-        return Push(**{**item, "force": tuple(item["force"])})
-    raise ValueError(f"a push must be a Push or a dict, got {item!r}")
+        missing = [k for k in ("time", "force") if k not in item]
+        if missing:
+            raise ValueError(f"a push dict needs the field(s) {missing} (time, force; optional "
+                             f"duration, body), got {item!r}")
+        return Push(**item)
+    raise ArgumentTypeError(f"a push must be a Push or a dict, got {item!r}")
 
 
 class PushGenerator:
@@ -64,19 +83,23 @@ class PushGenerator:
         body: str,
         random_start: float,
     ) -> None:
-        if not (math.isfinite(rate) and rate >= 0):
-            raise ValueError(f"push_rate must be a finite number >= 0, got {rate!r}")
-        lo, hi = magnitude
-        if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo <= hi):
-            raise ValueError(f"push_magnitude_range must be 0 <= low <= high, got {magnitude!r}")
-        if not (math.isfinite(duration) and duration > 0):
-            raise ValueError(f"push_duration must be a finite number > 0, got {duration!r}")
+        # All checked here, at construction: a bad value must not surface at a later reset.
+        rate = real("push_rate", rate, low=0.0, high=MAX_PUSH_RATE)
+        lo, hi = pair("push_magnitude_range", magnitude, low=0.0, high=MAX_PUSH_FORCE,
+                      equal=True)  # equal bounds: a fixed push size
+        duration = real("push_duration", duration, low=0.0, high=MAX_PUSH_TIME, low_open=True)
+        random_start = real("push_start", random_start, low=0.0, high=MAX_PUSH_TIME)
+        if not isinstance(body, str):
+            raise ArgumentTypeError(f"push_body must be a body name, got {body!r}")
+        if isinstance(schedule, str | bytes | dict) or not isinstance(schedule, Sequence):
+            raise ArgumentTypeError(
+                f"pushes must be a list of Push or dicts, got {schedule!r}")
         self.schedule = tuple(schedule)
-        self.rate = float(rate)
-        self.magnitude = (float(lo), float(hi))
-        self.duration = float(duration)
+        self.rate = rate
+        self.magnitude = (lo, hi)
+        self.duration = duration
         self.body = body
-        self.random_start = float(random_start)
+        self.random_start = random_start
         self._random: Push | None = None
 
     @property

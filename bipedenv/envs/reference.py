@@ -66,6 +66,13 @@ class Reference:
         self._phases = ()
         return self._call(model, data)
 
+    def restore(self, controller: ReferenceController, phases: tuple[str, ...]) -> None:
+        """Go on from ``controller`` (a copy of this reference's, with its gait state) and its
+        cached ``phases``: an env copy continues the episode."""
+        self.controller = controller
+        self._call = controller.impl
+        self._phases = phases
+
     def stepped(self) -> None:
         """The controller was stepped outside :meth:`compute` (the compiled policy-step loop):
         forget the cached phases."""
