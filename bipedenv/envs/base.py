@@ -407,6 +407,17 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         """The reference controller's latest torques divided by the torque limits."""
         return (self._reference_ctrl - self._ctrl_center) / self._ctrl_scale
 
+    @property
+    def residual_scale(self) -> float:
+        """Residual action scale (fraction of each torque limit per unit action)."""
+        return self._residual_scale
+
+    def set_residual_scale(self, value: float) -> None:
+        """Change the residual scale from the next step on (the training recipe's ramp,
+        ``bipedenv.callbacks.ResidualScaleRamp``); same bounds as the constructor argument."""
+        self._residual_scale = real("residual_scale", value, low=0.0, high=MAX_RESIDUAL_SCALE,
+                                    low_open=True)
+
     # --- episode -----------------------------------------------------------------------------
     def reset_model(self) -> np.ndarray:
         self._check_open("reset")

@@ -1,40 +1,54 @@
-# PPO hyperparameters by env id, in the RL Baselines3 Zoo layout. Keys other than the ones below
-# go to stable_baselines3.PPO as keyword arguments.
-#   n_timesteps        training budget (the CLI's --timesteps overrides it)
-#   policy             SB3 policy name
-#   n_envs             parallel envs (SubprocVecEnv when > 1; --n-envs overrides)
-#   normalize          VecNormalize kwargs (true: defaults; false: off)
-#   policy_kwargs      net_arch, activation_fn ("tanh", "relu", "elu"), log_std_init, ...
-#   env_kwargs         passed to gymnasium.make: action mode, residual scale and cost, ...
-#   max_episode_steps  training episode length in env steps (the registration's 2000 if absent)
-# learning_rate accepts "lin_<value>" for a linear decay to 0, as in the Zoo.
+# PPO hyperparameters by env id. The file loads unchanged in RL Baselines3 Zoo
+#   python -m rl_zoo3.train --algo ppo --env BTSLIPWalker-v0 --gym-packages bipedenv -conf ppo.yml
+# and in `bipedenv train`, so it holds RL Zoo's keys only:
+#   n_timesteps    training budget (the CLI's --timesteps overrides it)
+#   policy         SB3 policy name
+#   n_envs         parallel envs (bipedenv: in-process by default, --vec-env; --n-envs overrides)
+#   normalize      VecNormalize kwargs (true: defaults; false: off); gamma is added as in the Zoo
+#   policy_kwargs  a Python expression string, as in the Zoo (bipedenv reads it without eval:
+#                  literals, lists, dict(...), nn.<Activation>)
+#   env_kwargs     passed to gymnasium.make: action mode, residual scale and cost, ...
+#   env_wrapper    gymnasium.wrappers.TimeLimit sets the training episode length in env steps
+#                  (bipedenv passes it to gymnasium.make; `--set max_episode_steps=N` too)
+#   callback       the residual recipe, bipedenv.callbacks.* (run by the Zoo and by bipedenv):
+#                  ZeroResidualInit  the actor's last layer starts at zero, so the untrained
+#                                    policy is exactly the reference (Silver et al. 2018)
+#                  CriticWarmup      the actor is frozen for the first warmup_steps env steps
+#                                    (10 rollouts) while the critic learns the reference's values
+#                  ResidualScaleRamp optional: {start: 0.25, steps: 200000} grows the residual
+#                                    scale from a quarter to full (not used by default)
+# Every other key goes to stable_baselines3.PPO; learning_rate accepts "lin_<value>".
 #
-# Residual: the actor's last layer starts at zero (bipedenv.training.zero_residual_output), so
-# the untrained policy is exactly the reference; log_std_init -1 (std 0.37 x residual_scale of a
-# torque limit) explores around it without knocking it over at once. The same settings train
-# the torque-mode baseline (--mode torque) so the comparison differs only in the action mode;
-# reference_in_loop: true keeps the reference's FSM phases in that baseline's observation too
-# (torque mode leaves the reference out by default).
+# The recipe of the residual-RL trial (issue 14, SPEC section 7): 8 envs x n_steps 256, one
+# torch thread, log_std_init -2 (std 0.14 x residual_scale of a torque limit: small exploration
+# around the controller; SB3's 0 adds +-0.2 of a torque limit of noise to every step), learning
+# rate 1e-4; batch size and epochs are SB3's defaults. The same settings train the torque-mode
+# baseline (--mode torque; its last layer is not zeroed and the warm-up is harmless) so the
+# comparison differs only in the action mode; reference_in_loop: true keeps the reference's FSM
+# phases in that baseline's observation too (torque mode leaves the reference out by default).
+# docs/results.md section 3 was trained with the previous recipe (2 envs, n_steps 1024, batch
+# 256, 5 epochs, lr 3e-4, log_std_init -1, no warm-up).
 default: &default
   n_timesteps: 1000000
   policy: MlpPolicy
-  n_envs: 2
+  n_envs: 8
   normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0}
-  max_episode_steps: 1000
-  n_steps: 1024
-  batch_size: 256
-  n_epochs: 5
-  learning_rate: 3.0e-4
+  env_wrapper:
+    - gymnasium.wrappers.TimeLimit: {max_episode_steps: 1000}
+  callback:
+    - bipedenv.callbacks.ZeroResidualInit
+    - bipedenv.callbacks.CriticWarmup: {warmup_steps: 20480}
+  n_steps: 256
+  batch_size: 64
+  n_epochs: 10
+  learning_rate: 1.0e-4
   gamma: 0.99
   gae_lambda: 0.95
   clip_range: 0.2
   ent_coef: 0.0
   vf_coef: 0.5
   max_grad_norm: 0.5
-  policy_kwargs:
-    net_arch: {pi: [64, 64], vf: [64, 64]}
-    activation_fn: tanh
-    log_std_init: -1.0
+  policy_kwargs: "dict(log_std_init=-2.0, net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.Tanh)"
   env_kwargs:
     action_mode: residual
     residual_scale: 0.2
