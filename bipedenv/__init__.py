@@ -23,6 +23,8 @@ from gymnasium.envs.registration import register, registry  # noqa: E402
 # env steps: with another frame_skip pass max_episode_steps to gymnasium.make as well.
 MAX_EPISODE_STEPS = 2000
 _ENTRY_POINT = "bipedenv.envs.btslip_walker:BTSLIPWalkerEnv"
+# gymnasium.make_vec builds the native batched env (bipedenv.vector) by default.
+_VECTOR_ENTRY_POINT = "bipedenv.vector:make_vector_env"
 # id -> preset keyword arguments
 ENV_IDS: dict[str, dict[str, object]] = {
     "BTSLIPWalker-v0": {},
@@ -39,7 +41,7 @@ def _register() -> None:
     for env_id, kwargs in ENV_IDS.items():
         if env_id not in registry:  # the "bipedenv:" prefix re-imports this module
             register(id=env_id, entry_point=_ENTRY_POINT, max_episode_steps=MAX_EPISODE_STEPS,
-                     kwargs=kwargs)
+                     kwargs=kwargs, vector_entry_point=_VECTOR_ENTRY_POINT)
 
 
 _register()

@@ -1,0 +1,403 @@
+"""A native batched vector env: N bipeds in one process, stepped by a pool of threads.
+
+``gymnasium.make_vec("BTSLIPWalker-v0", num_envs=N)`` (every registered id; the default
+vectorization mode of these ids is ``"vector_entry_point"``) returns a :class:`BipedVectorEnv`.
+Each sub-env is the single env (:class:`bipedenv.envs.BTSLIPWalkerEnv`) built with the same
+kwargs; a policy step of a sub-env is one compiled call that releases the GIL for its whole
+physics loop (:mod:`bipedenv.steploop`), so ``num_threads`` worker threads, each stepping a
+contiguous slice of the envs, overlap their physics while the short Python parts (observation,
+reward, info) take turns.
+
+Semantics (Gymnasium 1.x):
+
+- Autoreset: ``autoreset_mode`` [``AutoresetMode.NEXT_STEP``]: a sub-env that ended is reset by
+  the *next* ``step`` (its action is ignored; reward 0, not terminated or truncated, the reset
+  info); ``SAME_STEP``: reset at once, the final observation and info in ``info["final_obs"]``
+  / ``info["final_info"]``; ``DISABLED``: the caller resets through ``reset(options=
+  {"reset_mask": mask})``.
+- Seeds: ``reset(seed=s)`` seeds sub-env ``i`` with ``s + i``, a list gives one seed per env;
+  every sub-env keeps its own generator afterwards (terrain, pushes, randomisation and start
+  state are drawn from it at each of its resets, as in the single env).
+- ``max_episode_steps`` (the registration's, as ``gymnasium.make`` applies it): a sub-env is
+  truncated when its episode reaches that many steps.
+- ``info``: Gymnasium's batched dict (``info[key]`` an array over envs, ``info["_" + key]`` the
+  mask of envs that have it).
+- ``render()``: sub-env 0 only, as a one-frame tuple (``render_mode`` goes to env 0).
+
+Sub-env ``i`` is bit-identical to ``gymnasium.make(id, **kwargs)`` reset with the same seed
+(tests/test_vector.py), whatever ``num_threads``. :class:`SB3VecEnv` adapts this env to
+Stable-Baselines3's ``VecEnv`` API (SB3 takes no Gymnasium vector envs).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from bipedenv.envs.btslip_walker import BTSLIPWalkerEnv
+
+__all__ = ["BipedVectorEnv", "SB3VecEnv", "default_threads"]
+
+
+def default_threads() -> int:
+    """One worker thread per core this process may run on."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # macOS, Windows
+        return max(1, os.cpu_count() or 1)
+
+
+def _positive_int(name: str, value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
+        raise ValueError(f"{name} must be an int >= 1, got {value!r}")
+    return int(value)
+
+
+def _autoreset_mode(value: Any) -> AutoresetMode:
+    """An ``AutoresetMode``, or its value (``"NextStep"``) or snake-case name (``"next_step"``)."""
+    if isinstance(value, AutoresetMode):
+        return value
+    if isinstance(value, str):
+        key = value.replace("_", "").lower()
+        for mode in AutoresetMode:
+            if mode.value.lower() == key:
+                return mode
+    raise ValueError(f"unknown autoreset_mode {value!r}; valid choices: "
+                     f"{[m.value for m in AutoresetMode]} (or next_step, same_step, disabled)")
+
+
+class BipedVectorEnv(VectorEnv):
+    """``num_envs`` bipeds in one process (see the module docstring for the semantics).
+
+    Args:
+        num_envs: number of sub-envs.
+        num_threads: worker threads [None: one per core, at most ``num_envs``]; 1 steps the
+            envs in the calling thread. Results do not depend on it.
+        autoreset_mode: an ``AutoresetMode`` or ``"next_step"`` (default), ``"same_step"``,
+            ``"disabled"``.
+        max_episode_steps: truncate each episode after this many steps (None: never).
+        **env_kwargs: the single env's kwargs (``robot``, ``action_mode``, ``terrain``, ...).
+    """
+
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(self, num_envs: int = 1, num_threads: int | None = None,
+                 autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
+                 max_episode_steps: int | None = None, **env_kwargs: Any) -> None:
+        self.num_envs = _positive_int("num_envs", num_envs)
+        threads = default_threads() if num_threads is None else _positive_int(
+            "num_threads", num_threads)
+        self.num_threads = min(threads, self.num_envs)
+        self.autoreset_mode = _autoreset_mode(autoreset_mode)
+        self.max_episode_steps = (None if max_episode_steps is None
+                                  else _positive_int("max_episode_steps", max_episode_steps))
+        render_mode = env_kwargs.pop("render_mode", None)
+        self.envs: list[BTSLIPWalkerEnv] = [
+            BTSLIPWalkerEnv(**env_kwargs, render_mode=render_mode if i == 0 else None)
+            for i in range(self.num_envs)
+        ]
+        first = self.envs[0]
+        self.render_mode = render_mode
+        self.metadata = {**first.metadata, "autoreset_mode": self.autoreset_mode}
+        self.single_observation_space = first.observation_space
+        self.single_action_space = first.action_space
+        self.observation_space = batch_space(first.observation_space, self.num_envs)
+        self.action_space = batch_space(first.action_space, self.num_envs)
+        n, obs_dim = self.num_envs, first.observation_space.shape[0]
+        self._obs = np.zeros((n, obs_dim), dtype=first.observation_space.dtype)
+        self._rewards = np.zeros(n)
+        self._terminated = np.zeros(n, dtype=np.bool_)
+        self._truncated = np.zeros(n, dtype=np.bool_)
+        self._done = np.zeros(n, dtype=np.bool_)  # ended at the last step: reset at the next
+        self._elapsed = np.zeros(n, dtype=np.int64)
+        self._infos: list[dict[str, Any]] = [{} for _ in range(n)]
+        self._final: list[tuple[np.ndarray, dict[str, Any]] | None] = [None] * n
+        bounds = np.linspace(0, n, self.num_threads + 1).round().astype(int)
+        self._slices = [range(a, b) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
+        self._pool = (ThreadPoolExecutor(self.num_threads, thread_name_prefix="bipedenv")
+                      if self.num_threads > 1 else None)
+        self._has_reset = False
+        self.closed = False
+        self._np_random = None
+        self._np_random_seed = None
+
+    # --- the batch, per slice ----------------------------------------------------------------
+    def _run(self, work: Any, *args: Any) -> None:
+        """``work(indices, *args)`` over each thread's slice; exceptions re-raised here."""
+        if self._pool is None:
+            work(range(self.num_envs), *args)
+            return
+        futures = [self._pool.submit(work, s, *args) for s in self._slices]
+        errors = [f.exception() for f in futures]
+        for err in errors:
+            if err is not None:
+                raise err
+
+    def _step_slice(self, indices: Iterable[int], actions: np.ndarray,
+                    mode: AutoresetMode) -> None:
+        envs, limit = self.envs, self.max_episode_steps
+        for i in indices:
+            env = envs[i]
+            if mode is AutoresetMode.NEXT_STEP and self._done[i]:
+                self._obs[i], self._infos[i] = env.reset()
+                self._rewards[i] = 0.0
+                self._terminated[i] = self._truncated[i] = False
+                self._elapsed[i] = 0
+                self._done[i] = False
+                self._final[i] = None
+                continue
+            obs, reward, terminated, truncated, info = env.step(actions[i])
+            self._elapsed[i] += 1
+            if limit is not None and self._elapsed[i] >= limit:
+                truncated = True
+            self._rewards[i] = reward
+            self._terminated[i] = terminated
+            self._truncated[i] = truncated
+            done = terminated or truncated
+            if mode is AutoresetMode.SAME_STEP and done:
+                self._final[i] = (obs, info)
+                obs, info = env.reset()
+                self._elapsed[i] = 0
+                done = False
+            else:
+                self._final[i] = None
+            self._obs[i] = obs
+            self._infos[i] = info
+            self._done[i] = done
+
+    def _reset_slice(self, indices: Iterable[int], seeds: Sequence[int | None],
+                     options: dict[str, Any] | None, mask: np.ndarray | None) -> None:
+        for i in indices:
+            if mask is not None and not mask[i]:
+                continue
+            self._obs[i], self._infos[i] = self.envs[i].reset(seed=seeds[i], options=options)
+            self._rewards[i] = 0.0
+            self._terminated[i] = self._truncated[i] = self._done[i] = False
+            self._elapsed[i] = 0
+            self._final[i] = None
+
+    def _check_actions(self, actions: Any) -> np.ndarray:
+        self._check_open()
+        try:
+            act = np.asarray(actions)
+        except (TypeError, ValueError) as err:
+            raise ValueError(f"actions must be a numeric array, got {actions!r}") from err
+        if act.shape != self.action_space.shape:
+            raise ValueError(f"actions have shape {act.shape}, expected "
+                             f"{self.action_space.shape} (num_envs x actuators)")
+        # A bad row must leave the whole batch untouched, so rows are checked before any env
+        # steps. Finite floats pass at once (each env checks its row again when it steps); for
+        # anything else the single env's own check raises its own message.
+        if act.dtype.kind == "f" and np.isfinite(act).all():
+            return act
+        for i in range(self.num_envs):
+            try:
+                self.envs[i]._check_action(act[i])
+            except (TypeError, ValueError) as err:
+                raise type(err)(f"actions[{i}]: {err}") from err
+        return act
+
+    def _check_open(self) -> None:
+        if self.closed:
+            raise RuntimeError("this BipedVectorEnv is closed")
+
+    def step_batch(self, actions: Any, mode: AutoresetMode | None = None
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                              list[dict[str, Any]]]:
+        """One step of every sub-env: observations, rewards, terminated, truncated (views of
+        internal buffers, valid until the next call) and the per-env info dicts."""
+        if not self._has_reset:
+            raise RuntimeError("call reset() before step()")
+        act = self._check_actions(actions)
+        self._run(self._step_slice, act, self.autoreset_mode if mode is None else mode)
+        return self._obs, self._rewards, self._terminated, self._truncated, self._infos
+
+    # --- Gymnasium API -----------------------------------------------------------------------
+    def reset(self, *, seed: int | Sequence[int | None] | None = None,
+              options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        self._check_open()
+        super().reset(seed=seed if isinstance(seed, int) else None)
+        if seed is None:
+            seeds: list[int | None] = [None] * self.num_envs
+        elif isinstance(seed, int | np.integer) and not isinstance(seed, bool):
+            seeds = [int(seed) + i for i in range(self.num_envs)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"seed list has {len(seeds)} entries, expected one per env "
+                                 f"(num_envs={self.num_envs})")
+        options = dict(options) if options else None
+        mask = None
+        if options is not None and "reset_mask" in options:
+            mask = np.asarray(options.pop("reset_mask"))
+            if mask.shape != (self.num_envs,) or mask.dtype != np.bool_ or not mask.any():
+                raise ValueError("options['reset_mask'] must be a bool array of shape "
+                                 f"({self.num_envs},) with at least one True")
+            options = options or None
+        self._run(self._reset_slice, seeds, options, mask)
+        self._has_reset = True
+        infos: dict[str, Any] = {}
+        for i in range(self.num_envs):
+            if mask is None or mask[i]:
+                infos = self._add_info(infos, self._infos[i], i)
+        return self._obs.copy(), infos
+
+    def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                          dict[str, Any]]:
+        obs, rewards, terminated, truncated, per_env = self.step_batch(actions)
+        return (obs.copy(), rewards.copy(), terminated.copy(), truncated.copy(),
+                self._batch_infos(per_env))
+
+    def _batch_infos(self, per_env: list[dict[str, Any]]) -> dict[str, Any]:
+        """Gymnasium's batched info (what ``_add_info`` builds env by env), one array per key
+        when every env has the same keys and no final observation (almost every step)."""
+        keys = per_env[0].keys()
+        if any(f is not None for f in self._final) or any(i.keys() != keys for i in per_env):
+            infos: dict[str, Any] = {}
+            for i, info in enumerate(per_env):
+                final = self._final[i]
+                if final is not None:
+                    infos = self._add_info(
+                        infos, {"final_obs": final[0], "final_info": final[1]}, i)
+                infos = self._add_info(infos, info, i)
+            return infos
+        infos = {}
+        mask = np.ones(self.num_envs, dtype=np.bool_)
+        for key in keys:
+            values = [info[key] for info in per_env]
+            first = values[0]
+            if type(first) in (int, float, bool) or isinstance(first, np.number):
+                infos[key] = np.array(values, dtype=type(first))
+            elif isinstance(first, np.ndarray):
+                infos[key] = np.stack(values)
+            else:  # strings, tuples: object arrays, as _add_info makes them
+                array = np.empty(self.num_envs, dtype=object)
+                for i, value in enumerate(values):
+                    array[i] = value  # element-wise: a tuple must stay one object
+                infos[key] = array
+            infos["_" + key] = mask.copy()
+        return infos
+
+    def render(self) -> tuple[Any, ...] | None:
+        """Sub-env 0's frame, as a one-element tuple (None without a render mode)."""
+        self._check_open()
+        if self.render_mode is None:
+            return None
+        return (self.envs[0].render(),)
+
+    def close_extras(self, **kwargs: Any) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+        for env in self.envs:
+            env.close()
+
+    # --- attribute access, as SyncVectorEnv offers it ----------------------------------------
+    def call(self, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:
+        """Call method ``name`` of every sub-env (or read attribute ``name``)."""
+        out = []
+        for env in self.envs:
+            attr = getattr(env, name)
+            out.append(attr(*args, **kwargs) if callable(attr) else attr)
+        return tuple(out)
+
+    def get_attr(self, name: str) -> tuple[Any, ...]:
+        return tuple(getattr(env, name) for env in self.envs)
+
+    def set_attr(self, name: str, values: Any) -> None:
+        if not isinstance(values, list | tuple):
+            values = [values] * self.num_envs
+        if len(values) != self.num_envs:
+            raise ValueError(f"set_attr needs one value per env ({self.num_envs}), "
+                             f"got {len(values)}")
+        for env, value in zip(self.envs, values, strict=True):
+            setattr(env, name, value)
+
+
+def make_vector_env(num_envs: int = 1, **kwargs: Any) -> BipedVectorEnv:
+    """The ids' ``vector_entry_point`` (``gymnasium.make_vec`` passes the id's kwargs)."""
+    return BipedVectorEnv(num_envs=num_envs, **kwargs)
+
+
+try:  # the adapter needs Stable-Baselines3 (the "train" extra)
+    from stable_baselines3.common.vec_env.base_vec_env import VecEnv as _SB3VecEnv
+except ImportError:  # pragma: no cover - exercised only without SB3
+    _SB3VecEnv = None  # type: ignore[assignment,misc]
+
+
+if _SB3VecEnv is not None:
+
+    class SB3VecEnv(_SB3VecEnv):
+        """Stable-Baselines3 ``VecEnv`` over a :class:`BipedVectorEnv` (SB3's semantics: a
+        finished env resets in the same step, its last observation in
+        ``info["terminal_observation"]``, ``info["TimeLimit.truncated"]`` for time limits).
+
+        Works under ``VecMonitor``, ``VecNormalize`` and ``evaluate_policy``; ``get_attr``,
+        ``set_attr`` and ``env_method`` reach the single envs."""
+
+        def __init__(self, venv: BipedVectorEnv) -> None:
+            self.venv = venv
+            first = venv.envs[0]
+            super().__init__(venv.num_envs, first.observation_space, first.action_space)
+            self.render_mode = venv.render_mode
+            self.metadata = first.metadata
+            self._actions: np.ndarray | None = None
+
+        def reset(self) -> np.ndarray:
+            seeds = [None if s is None else int(s) for s in self._seeds]
+            options = self._options[0] if self._options and self._options[0] else None
+            if any(o != self._options[0] for o in self._options):
+                raise ValueError("SB3VecEnv takes the same reset options for every env")
+            obs, _ = self.venv.reset(seed=seeds, options=options)
+            self.reset_infos = [dict(i) for i in self.venv._infos]
+            self._reset_seeds()
+            self._reset_options()
+            return obs
+
+        def step_async(self, actions: np.ndarray) -> None:
+            self._actions = actions
+
+        def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict]]:
+            venv = self.venv
+            obs, rewards, terminated, truncated, per_env = venv.step_batch(
+                self._actions, AutoresetMode.SAME_STEP)
+            infos = []
+            for i, info in enumerate(per_env):
+                final = venv._final[i]
+                if final is not None:
+                    info = dict(final[1])
+                    info["terminal_observation"] = final[0]
+                    self.reset_infos[i] = per_env[i]
+                info["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+                infos.append(info)
+            dones = terminated | truncated
+            return obs.copy(), rewards.astype(np.float32), dones, infos
+
+        def close(self) -> None:
+            self.venv.close()
+
+        def get_images(self) -> Sequence[np.ndarray | None]:
+            return [env.render() if env.render_mode == "rgb_array" else None
+                    for env in self.venv.envs]
+
+        def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
+            return [getattr(self.venv.envs[i], attr_name) for i in self._get_indices(indices)]
+
+        def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
+            for i in self._get_indices(indices):
+                setattr(self.venv.envs[i], attr_name, value)
+
+        def env_method(self, method_name: str, *method_args: Any, indices: Any = None,
+                       **method_kwargs: Any) -> list[Any]:
+            return [getattr(self.venv.envs[i], method_name)(*method_args, **method_kwargs)
+                    for i in self._get_indices(indices)]
+
+        def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: Any = None
+                           ) -> list[bool]:
+            return [False for _ in self._get_indices(indices)]  # the sub-envs are unwrapped
