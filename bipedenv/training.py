@@ -78,7 +78,7 @@ MODES: tuple[str, ...] = ("residual", "torque", "command")
 # DummyVecEnv, in-process: faster than subprocesses for this env on a 2-core machine),
 # "subproc" (SB3 SubprocVecEnv).
 VEC_ENVS: tuple[str, ...] = ("batched", "dummy", "subproc")
-DEFAULT_VEC_ENV = "dummy"
+DEFAULT_VEC_ENV = "batched"
 # Validation episodes reset with seeds from here on. Training envs use seed .. seed + n_envs - 1
 # (plus n_envs per resume; their own generators afterwards), always below this; the held-out
 # test episodes of docs/results.md start at 2 000 000.
@@ -367,13 +367,25 @@ def make_vec_env(env_id: str = DEFAULT_ENV_ID, n_envs: int = 1, seed: int = 0,
         raise ValueError(f"n_envs must be an int >= 1, got {n_envs!r}")
     kwargs = dict(env_kwargs or {})
     if backend == "batched":
-        # ---- the batched backend plugs in here -----------------------------------------------
-        # bipedenv/vector.py's native batched env, through its SB3 VecEnv adapter: build it
-        # from (env_id, n_envs, kwargs, max_episode_steps), seed it with `seed`, and let it
-        # fall through to the VecMonitor below. It must serve get_attr("action_mode" /
-        # "residual_scale") and env_method("set_residual_scale") for bipedenv.callbacks.
-        raise ValueError("vec_env 'batched' is not available yet (bipedenv/vector.py); "
-                         "valid choices: ['dummy', 'subproc']")
+        # bipedenv.vector's native batched env through its SB3 adapter: one process, a thread
+        # per core over the GIL-free step loop; sub-env i is the single env seeded seed + i.
+        import gymnasium as gym
+
+        from bipedenv.vector import SB3VecEnv
+
+        if wrappers:
+            raise ValueError(f"vec_env 'batched' takes no env wrappers (got "
+                             f"{[w[0] for w in wrappers]}); use vec_env 'dummy' for them")
+        import bipedenv
+
+        _choice("env id", env_id, sorted(bipedenv.ENV_IDS))
+        extra = {} if max_episode_steps is None else {"max_episode_steps": max_episode_steps}
+        venv = SB3VecEnv(gym.make_vec(env_id, num_envs=n_envs,
+                                      vectorization_mode="vector_entry_point", **extra,
+                                      **kwargs))
+        venv.seed(seed)
+        venv.action_space.seed(seed)
+        return VecMonitor(venv, filename=monitor_file, info_keywords=("x_position",))
     fns = [partial(_make_one, env_id, max_episode_steps, kwargs, list(wrappers))
            for _ in range(n_envs)]
     venv = DummyVecEnv(fns) if backend == "dummy" else SubprocVecEnv(fns)
