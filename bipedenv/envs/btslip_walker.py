@@ -29,8 +29,9 @@ class BTSLIPWalkerEnv(BipedEnv):
     ## Action Space
     ``Box(-1, 1, (nu,), float32)``, one entry per motor in the order left hip, left knee(, left
     ankle), right hip, right knee(, right ankle); ``nu`` = 6 (7-link) or 4 (5-link). Finite
-    out-of-range actions are clipped to [-1, 1]; an action with NaN or inf, or of the wrong
-    shape, raises ``ValueError``. An action is held over the ``frame_skip`` physics steps.
+    out-of-range actions are clipped to [-1, 1]; an action with NaN or inf, of the wrong
+    shape, or not of real numbers (complex, bool, text) raises ``ValueError``. An action is
+    held over the ``frame_skip`` physics steps.
 
     - ``action_mode="torque"``: torque = action x the motor's torque limit (its ``ctrlrange``).
     - ``action_mode="residual"`` (default): torque = clip(reference torque + ``residual_scale`` x
@@ -105,12 +106,24 @@ class BTSLIPWalkerEnv(BipedEnv):
     (default 0.5-1.5 x leg length: ``"trunk_height"``) or the pitch leaves
     ``healthy_pitch_range`` (``"trunk_pitch"``); or when the physics goes unstable (MuJoCo's
     bad-acceleration/position/velocity warnings or a non-finite state: ``info["sim_unstable"] =
-    True``, ``info["fall"] = "sim_unstable"``; the env never raises for it). Truncated by the
-    registration's ``max_episode_steps`` (2000 steps = 20 s at the default ``frame_skip``).
+    True``, ``info["fall"] = "sim_unstable"``; the env never raises for it, and the
+    observation stays finite and in its space). Truncated by the registration's
+    ``max_episode_steps`` (2000 steps = 20 s at the default ``frame_skip``), and truncated
+    (not terminated) with ``info["terrain_end"] = True`` when the hip comes within a leg
+    length of either end of the ground (x from -2 m to ``terrain_x_max``, 38 m by default,
+    where the 7-link's reference walk arrives after 46 s, the 5-link's after 72 s: pass a
+    larger ``terrain_x_max`` for longer episodes). ``step`` and ``reset`` after ``close``
+    raise ``RuntimeError``.
 
     ``info`` also has ``time``, ``x_position``, ``x_velocity``, ``com`` and ``com_velocity``
     (x, z), ``grf`` (per leg, (x, z) N), ``foot_contacts``, ``phases`` (per leg),
-    ``reference_torques`` (N m), ``push_active`` and ``push_force`` ((x, z) N).
+    ``reference_torques`` (N m), ``push_active``, ``push_force`` ((x, z) N), ``terrain_end``
+    and ``mujoco_warnings``: the number of warnings MuJoCo issued during the step (they go to
+    the ``logging`` logger ``"bipedenv"``, not to stdout or ``MUJOCO_LOG.TXT``).
+
+    ``copy.deepcopy(env)`` and pickling continue the episode exactly: the copy has the
+    original's physics state, terrain, randomised model, controller and FSM state, push
+    schedule and random generator, so both give the same future for the same actions.
 
     ## Arguments
     ``gymnasium.make("BTSLIPWalker-v0", **kwargs)`` with (defaults in brackets):
@@ -134,6 +147,8 @@ class BTSLIPWalkerEnv(BipedEnv):
       in a random sagittal direction, ``push_duration`` [0.2] s, on ``push_body`` ["trunk"].
     - ``terrain_scan_points`` [0], ``terrain_scan_spacing`` [0.1] m; ``exclude_x_position``
       [True].
+    - ``terrain_x_max`` [38.0] m: where the ground ends (2 to 2000 m; the 5 mm heightfield
+      grows with it, 8001 columns by default, 0.4 M at 2000 m).
     - ``reference_params`` [None: the robot's defaults], ``mapping`` ["jt"] or ``"osc"``.
     - ``reference_in_loop`` [None: True in residual mode, False in torque mode]: run the
       reference controller at every physics step; in torque mode True observes its FSM phases,
@@ -141,8 +156,15 @@ class BTSLIPWalkerEnv(BipedEnv):
       is what :class:`bipedenv.policies.ReferencePolicy` needs; False is invalid in residual
       mode.
 
-    Unknown names (robot, action mode, terrain, terrain parameter, render mode, initial state)
-    raise ``ValueError`` listing the valid choices.
+    Every argument is checked at construction: unknown names (robot, action mode, terrain,
+    terrain parameter, render mode, initial state, mapping) raise ``ValueError`` listing the
+    valid choices. Numbers must be real numbers (``int``, ``float`` or numpy scalars; not
+    bools, text or complex), finite and within bounds named in the message (e.g. ``friction``
+    in (0, 10], reward weights within +-1e6 and the costs >= 0, ``residual_scale`` in (0, 2],
+    ``frame_skip`` 1 to 1000, push forces up to 1e4 N, ``correlation_length`` of ``rough`` at
+    least 5 mm); flags must be bools. A value of the wrong type raises
+    :class:`bipedenv.validation.ArgumentTypeError` (both a ``TypeError`` and a
+    ``ValueError``), a bad value ``ValueError``, each naming the argument.
 
     ## Version History
     - v0: first version.
