@@ -65,7 +65,8 @@ def test_observations_do_not_alias_env_memory() -> None:
 def test_pickle_round_trip_gives_an_equal_env() -> None:
     env = gym.make("BTSLIPWalker5Link-v0", terrain="rough", push_rate=1.0)
     env.reset(seed=2)
-    # EzPickle: the clone is rebuilt from the constructor arguments, then reset alike.
+    # The clone is rebuilt from the constructor arguments with the episode's state (continuing
+    # the episode: tests/test_reliability.py); reset alike, both give the same rollouts.
     clone = pickle.loads(pickle.dumps(env))
     assert type(clone.unwrapped) is type(env.unwrapped)
     a = _rollout(env, seed=5, steps=50)
