@@ -424,6 +424,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="measure only this robot (repeatable; default: both)")
     parser.add_argument("--profile", choices=("torque", "residual"), default=None,
                         help="instead: where an env step's time goes in this action mode")
+    parser.add_argument("--batched", action="store_true",
+                        help="instead: the native batched vector env's table "
+                             "(bipedenv.batched_throughput)")
+    parser.add_argument("--no-ppo", action="store_true",
+                        help="with --batched: leave out the PPO training rows")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -443,6 +448,13 @@ def run(args: argparse.Namespace) -> int:
         for part in rows[robots[0]]:
             print(f"| {part} | " + " | ".join(f"{rows[r].get(part, 0.0):.1f}" for r in robots)
                   + " |")
+        return 0
+    if args.batched:
+        from bipedenv.batched_throughput import measure_batched, table_batched
+
+        found = measure_batched(args.seconds, args.rounds, args.robot or ROBOTS,
+                                ppo=not args.no_ppo)
+        print(json.dumps(found, indent=2) if args.json else table_batched(found))
         return 0
     results = measure(args.seconds, vector=not args.skip_vector, rounds=args.rounds,
                       robots=args.robot or ROBOTS)

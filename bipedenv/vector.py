@@ -269,20 +269,21 @@ class BipedVectorEnv(VectorEnv):
                 infos = self._add_info(infos, info, i)
             return infos
         infos = {}
-        mask = np.ones(self.num_envs, dtype=np.bool_)
+        n = self.num_envs
         for key in keys:
-            values = [info[key] for info in per_env]
-            first = values[0]
-            if type(first) in (int, float, bool) or isinstance(first, np.number):
-                infos[key] = np.array(values, dtype=type(first))
-            elif isinstance(first, np.ndarray):
-                infos[key] = np.stack(values)
+            first = per_env[0][key]
+            if isinstance(first, np.ndarray):
+                array = np.empty((n, *first.shape), dtype=first.dtype)
+                for i, info in enumerate(per_env):  # row copies beat np.stack's overhead
+                    array[i] = info[key]
+            elif type(first) in (int, float, bool) or isinstance(first, np.number):
+                array = np.array([info[key] for info in per_env], dtype=type(first))
             else:  # strings, tuples: object arrays, as _add_info makes them
-                array = np.empty(self.num_envs, dtype=object)
-                for i, value in enumerate(values):
-                    array[i] = value  # element-wise: a tuple must stay one object
-                infos[key] = array
-            infos["_" + key] = mask.copy()
+                array = np.empty(n, dtype=object)
+                for i, info in enumerate(per_env):
+                    array[i] = info[key]  # element-wise: a tuple must stay one object
+            infos[key] = array
+            infos["_" + key] = np.ones(n, dtype=np.bool_)
         return infos
 
     def render(self) -> tuple[Any, ...] | None:

@@ -1,0 +1,358 @@
+"""Throughput of the native batched vector env (:mod:`bipedenv.vector`), in one run.
+
+    bipedenv bench-speed --batched [--seconds 5] [--rounds 5] [--json] [--robot NAME]
+
+Rows (each probe timed once per round, rounds interleaved, ratios the medians of per-round
+ratios, as in :mod:`bipedenv.throughput`):
+
+- residual mode: the single env (``gymnasium.make``), the batched env with N = 8 on 1 and 2
+  threads, SB3's ``SubprocVecEnv`` with 2 workers (one env each); env steps/s.
+- torque mode: the batched env (N = 8, 2 threads) against raw ``mj_step`` replaying the same
+  workload (the states before each policy step and its torques, recorded from the batched
+  env's own sub-envs) on 2 threads, and ``mujoco.rollout`` on 2 threads over that workload
+  (one C call: the limit row); physics steps/s.
+- the serial fraction: the share of a 1-thread batched step spent outside the GIL-free
+  physics loop (timed in place), and Amdahl's projection of the thread scaling to 16 and 64
+  cores from it;
+- PPO (SB3, 8 envs, one torch thread, the same settings) through :class:`SB3VecEnv` and through
+  ``DummyVecEnv``: training env steps/s.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+
+import bipedenv  # noqa: F401  (registers the envs)
+from bipedenv.models import ROBOTS
+
+__all__ = ["BATCHED_TARGETS", "measure_batched", "table_batched"]
+
+ENV_ID = "BTSLIPWalker-v0"
+N_ENVS = 8
+THREADS = 2
+_STATE = mujoco.mjtState.mjSTATE_INTEGRATION
+# (row, minimum, what the issue asks)
+BATCHED_TARGETS: tuple[tuple[str, float, str], ...] = (
+    ("batched residual / single env", 1.7, "residual N=8, 2 threads >= 1.7 x the single env"),
+    ("batched residual / SubprocVecEnv x2", 2.5, "residual N=8, 2 threads >= 2.5 x "
+                                                 "SubprocVecEnv with 2 workers"),
+    ("batched torque / raw 2 threads", 0.85, "torque N=8, 2 threads: physics >= 0.85 x raw "
+                                             "mj_step on 2 threads, same workload"),
+    ("PPO batched / DummyVecEnv", 1.5, "PPO through the adapter >= 1.5 x PPO on DummyVecEnv, "
+                                       "8 envs"),
+)
+
+
+def _rate(fn: Callable[[], int], seconds: float) -> float:
+    """Units per second of ``fn`` (it returns how many units one call did); at least one call."""
+    done, start = 0, time.perf_counter()
+    while True:
+        done += fn()
+        elapsed = time.perf_counter() - start
+        if elapsed >= seconds:
+            return done / elapsed
+
+
+def _torque_actions(shape: tuple[int, ...], seed: int = 0) -> Callable[[], np.ndarray]:
+    """Small random torques (falls reset the env), as bipedenv.throughput's torque probe."""
+    rng = np.random.default_rng(seed)
+    return lambda: (0.05 * rng.uniform(-1, 1, shape)).astype(np.float32)
+
+
+def _zeros(shape: tuple[int, ...]) -> Callable[[], np.ndarray]:
+    """Zero actions (residual mode: the reference controller walking)."""
+    zeros = np.zeros(shape, dtype=np.float32)
+    return lambda: zeros
+
+
+def _single_probe(robot: str) -> tuple[gym.Env, Callable[[], int]]:
+    env = gym.make(ENV_ID, robot=robot)
+    env.reset(seed=0)
+    zeros = np.zeros(env.action_space.shape, dtype=np.float32)
+
+    def step() -> int:
+        for _ in range(20):
+            _, _, terminated, truncated, _ = env.step(zeros)
+            if terminated or truncated:
+                env.reset()
+        return 20
+    return env, step
+
+
+def _vector_probe(venv: Any, action: Callable[[], np.ndarray], n: int) -> Callable[[], int]:
+    def step() -> int:
+        for _ in range(5):
+            venv.step(action())
+        return 5 * n
+    return step
+
+
+def _record(venv: Any, steps: int = 200) -> tuple[np.ndarray, np.ndarray]:
+    """The batched torque env's physics: each sub-env's state before each policy step and its
+    held torque, over ``steps`` batch steps (sub-envs that end reset as they would)."""
+    envs = venv.envs
+    model = envs[0].model
+    size = mujoco.mj_stateSize(model, _STATE)
+    states = np.empty((len(envs) * steps, size))
+    ctrls = np.empty((len(envs) * steps, envs[0].frame_skip, model.nu))
+    act = _torque_actions(venv.action_space.shape, seed=1)
+    k = 0
+    for _ in range(steps):
+        before = []
+        for env in envs:
+            state = np.empty(size)
+            mujoco.mj_getState(env.model, env.data, state, _STATE)
+            before.append(state)
+        resetting = venv._done.copy()
+        venv.step(act())
+        for i, env in enumerate(envs):
+            if resetting[i]:
+                continue
+            states[k] = before[i]
+            ctrls[k] = env.data.ctrl
+            k += 1
+    return states[:k], ctrls[:k]
+
+
+def _raw_threads(model: mujoco.MjModel, states: np.ndarray, ctrls: np.ndarray,
+                 threads: int) -> Callable[[], int]:
+    """Raw mj_step replaying the recorded policy steps, split over Python threads (mj_step
+    releases the GIL): one mj_setState + one mj_step(nstep) per policy step."""
+    parts = np.array_split(np.arange(len(states)), threads)
+    datas = [mujoco.MjData(model) for _ in range(threads)]
+    fs = ctrls.shape[1]
+
+    def work(data: mujoco.MjData, rows: np.ndarray) -> None:
+        for i in rows:
+            mujoco.mj_setState(model, data, states[i], _STATE)
+            data.ctrl[:] = ctrls[i, 0]
+            mujoco.mj_step(model, data, nstep=fs)
+
+    def run() -> int:
+        pool = [threading.Thread(target=work, args=(d, p)) for d, p in zip(datas, parts,
+                                                                          strict=True)]
+        for t in pool:
+            t.start()
+        for t in pool:
+            t.join()
+        return len(states) * fs
+    return run
+
+
+def _rollout(model: mujoco.MjModel, states: np.ndarray, ctrls: np.ndarray,
+             threads: int) -> tuple[Callable[[], int], Any]:
+    from mujoco import rollout
+
+    datas = [mujoco.MjData(model) for _ in range(threads)]
+    runner = rollout.Rollout(nthread=threads)
+    size = mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    # rollout takes full-physics initial states: rebuild them from the integration states
+    data = mujoco.MjData(model)
+    initial = np.empty((len(states), size))
+    for i, s in enumerate(states):
+        mujoco.mj_setState(model, data, s, _STATE)
+        mujoco.mj_getState(model, data, initial[i], mujoco.mjtState.mjSTATE_FULLPHYSICS)
+
+    def run() -> int:
+        runner.rollout(model, datas, initial, ctrls)
+        return ctrls.shape[0] * ctrls.shape[1]
+    return run, runner
+
+
+def serial_fraction(robot: str, mode: str, steps: int = 200) -> dict[str, float]:
+    """Share of a 1-thread batched step outside the GIL-free loop (and outside the single
+    ``mj_step(nstep)`` call of torque mode), timed in place."""
+    from bipedenv import steploop
+    from bipedenv.envs import base
+    from bipedenv.vector import BipedVectorEnv
+
+    venv = BipedVectorEnv(num_envs=N_ENVS, num_threads=1, robot=robot, action_mode=mode,
+                          max_episode_steps=1000)
+    venv.reset(seed=0)
+    act = (_torque_actions(venv.action_space.shape) if mode == "torque"
+           else _zeros(venv.action_space.shape))
+    inside = [0.0]
+    loop, mj = steploop._loop, base.mujoco
+
+    def timed_loop(*args: Any) -> None:
+        t = time.perf_counter()
+        loop(*args)
+        inside[0] += time.perf_counter() - t
+
+    class _TimedMujoco:
+        def __getattr__(self, name: str) -> Any:
+            return getattr(mj, name)
+
+        @staticmethod
+        def mj_step(*args: Any, **kwargs: Any) -> None:
+            t = time.perf_counter()
+            mj.mj_step(*args, **kwargs)
+            inside[0] += time.perf_counter() - t
+
+    for _ in range(20):
+        venv.step(act())
+    steploop._loop, base.mujoco = timed_loop, _TimedMujoco()
+    try:
+        start = time.perf_counter()
+        for _ in range(steps):
+            venv.step(act())
+        total = time.perf_counter() - start
+    finally:
+        steploop._loop, base.mujoco = loop, mj
+    venv.close()
+    s = (total - inside[0]) / total
+    per_env = 1e6 / (steps * N_ENVS)
+    return {"serial_fraction": s, "us_per_env_step": total * per_env,
+            "us_serial_per_env_step": (total - inside[0]) * per_env,
+            **{f"amdahl_{n}": 1.0 / (s + (1.0 - s) / n) for n in (2, 16, 64)}}
+
+
+def _ppo_probe(backend: str, robot: str, steps: int) -> Callable[[], int]:
+    import torch
+    from stable_baselines3 import PPO
+
+    from bipedenv.training import make_vec_env
+
+    torch.set_num_threads(1)
+    venv = make_vec_env(ENV_ID, N_ENVS, 0, {"robot": robot}, 1000, backend=backend)
+    model = PPO("MlpPolicy", venv, n_steps=steps // N_ENVS, batch_size=256, n_epochs=5,
+                seed=0, policy_kwargs={"net_arch": [64, 64], "log_std_init": -2.0},
+                device="cpu")
+
+    def run() -> int:
+        model.learn(steps, reset_num_timesteps=False)
+        return steps
+    return run
+
+
+def _robot_rows(robot: str, seconds: float, rounds: int, ppo: bool) -> dict[str, Any]:
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    from bipedenv.vector import BipedVectorEnv
+
+    closers: list[Any] = []
+    probes: dict[str, Callable[[], int]] = {}
+    single, probes["single env residual"] = _single_probe(robot)
+    closers.append(single)
+    for threads in (1, THREADS):
+        venv = BipedVectorEnv(num_envs=N_ENVS, num_threads=threads, robot=robot,
+                              max_episode_steps=1000)
+        venv.reset(seed=0)
+        closers.append(venv)
+        probes[f"batched residual x{threads} threads"] = _vector_probe(
+            venv, _zeros(venv.action_space.shape), N_ENVS)
+    sub = make_vec_env(f"bipedenv:{ENV_ID}", n_envs=2, vec_env_cls=SubprocVecEnv,
+                       env_kwargs={"robot": robot})
+    sub.reset()
+    closers.append(sub)
+    probes["SubprocVecEnv residual x2 workers"] = _vector_probe(
+        sub, _zeros((2, *sub.action_space.shape)), 2)
+    torque = BipedVectorEnv(num_envs=N_ENVS, num_threads=THREADS, robot=robot,
+                            action_mode="torque", max_episode_steps=1000)
+    torque.reset(seed=0)
+    closers.append(torque)
+    states, ctrls = _record(torque)
+    torque.reset(seed=0)
+    fs = torque.envs[0].frame_skip
+    step_torque = _vector_probe(torque, _torque_actions(torque.action_space.shape), N_ENVS)
+    probes["batched torque x2 threads"] = lambda: step_torque() * fs  # physics steps
+    model = torque.envs[0].model
+    probes["raw mj_step replay x2 threads"] = _raw_threads(model, states, ctrls, THREADS)
+    probes["raw mj_step replay x1 thread"] = _raw_threads(model, states, ctrls, 1)
+    probes["mujoco.rollout replay x2 threads"], runner = _rollout(model, states, ctrls,
+                                                                   THREADS)
+    if ppo:
+        for backend in ("batched", "dummy"):
+            probes[f"PPO {backend}"] = _ppo_probe(backend, robot, 2048)
+    rates: dict[str, list[float]] = {name: [] for name in probes}
+    window = seconds / rounds
+    for probe in probes.values():
+        probe()  # warm: compiles, first resets, PPO's first rollout
+    for _ in range(rounds):
+        for name, probe in probes.items():
+            rates[name].append(_rate(probe, window if not name.startswith("PPO") else 0.0))
+    for c in closers:
+        c.close()
+    runner.close()
+    r = {name: np.asarray(v) for name, v in rates.items()}
+    row: dict[str, Any] = {name: {"per_s": float(np.median(v)),
+                                  "unit": "physics steps" if ("torque" in name or "raw" in name
+                                                              or "rollout" in name)
+                                  else "env steps"} for name, v in r.items()}
+
+    def ratio(a: str, b: str) -> dict[str, Any]:
+        return {"ratio": float(np.median(r[a] / r[b])), "per_round": (r[a] / r[b]).round(3)
+                .tolist()}
+
+    row["batched residual / single env"] = ratio("batched residual x2 threads",
+                                                 "single env residual")
+    row["batched residual x2 / x1 threads"] = ratio("batched residual x2 threads",
+                                                    "batched residual x1 threads")
+    row["batched residual / SubprocVecEnv x2"] = ratio("batched residual x2 threads",
+                                                       "SubprocVecEnv residual x2 workers")
+    row["batched torque / raw 2 threads"] = ratio("batched torque x2 threads",
+                                                  "raw mj_step replay x2 threads")
+    row["batched torque / rollout 2 threads"] = ratio("batched torque x2 threads",
+                                                      "mujoco.rollout replay x2 threads")
+    row["raw 2 threads / 1 thread"] = ratio("raw mj_step replay x2 threads",
+                                            "raw mj_step replay x1 thread")
+    if ppo:
+        row["PPO batched / DummyVecEnv"] = ratio("PPO batched", "PPO dummy")
+    for mode in ("residual", "torque"):
+        row[f"serial fraction {mode}"] = serial_fraction(robot, mode)
+    return row
+
+
+def measure_batched(seconds: float, rounds: int = 5, robots: Sequence[str] = ROBOTS,
+                    ppo: bool = True) -> dict[str, Any]:
+    for robot in robots:
+        if robot not in ROBOTS:
+            raise ValueError(f"unknown robot {robot!r}; valid choices: {list(ROBOTS)}")
+    import os
+
+    results: dict[str, Any] = {"n_envs": N_ENVS, "threads": THREADS, "rounds": rounds,
+                               "seconds_per_probe": seconds, "cpu_count": os.cpu_count(),
+                               "robots": {r: _robot_rows(r, seconds, rounds, ppo)
+                                          for r in robots}}
+    results["targets"] = [
+        {"robot": robot, "row": name, "target": text, "minimum": minimum,
+         "measured": row[name]["ratio"], "met": bool(row[name]["ratio"] >= minimum)}
+        for robot, row in results["robots"].items()
+        for name, minimum, text in BATCHED_TARGETS if name in row]
+    return results
+
+
+def table_batched(results: dict[str, Any]) -> str:
+    lines = [f"N = {results['n_envs']} envs, {results['threads']} threads; medians of "
+             f"{results['rounds']} interleaved rounds; {results['cpu_count']} CPUs", "",
+             "| robot | row | per second | ratio |", "|---|---|---:|---:|"]
+    for robot, row in results["robots"].items():
+        for name, e in row.items():
+            if name.startswith("serial fraction"):
+                continue
+            if "per_s" in e:
+                lines.append(f"| {robot} | {name} | {e['per_s']:,.0f} {e['unit']} | |")
+            else:
+                lines.append(f"| {robot} | {name} | | {e['ratio']:.2f} |")
+    lines += ["", "| robot | mode | serial fraction | µs per env step (serial) | Amdahl 2 / 16 / "
+              "64 cores |", "|---|---|---:|---:|---|"]
+    for robot, row in results["robots"].items():
+        for mode in ("residual", "torque"):
+            s = row[f"serial fraction {mode}"]
+            lines.append(f"| {robot} | {mode} | {s['serial_fraction']:.2f} | "
+                         f"{s['us_per_env_step']:.0f} ({s['us_serial_per_env_step']:.0f}) | "
+                         f"{s['amdahl_2']:.2f} / {s['amdahl_16']:.2f} / "
+                         f"{s['amdahl_64']:.2f} |")
+    lines += ["", "| robot | target | measured | met |", "|---|---|---:|---|"]
+    for t in results["targets"]:
+        lines.append(f"| {t['robot']} | {t['target']} | {t['measured']:.2f} | "
+                     f"{'yes' if t['met'] else 'no'} |")
+    return "\n".join(lines)
