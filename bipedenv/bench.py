@@ -32,6 +32,7 @@ __all__ = [
     "Cell",
     "cell_env",
     "full_grid",
+    "map_tasks",
     "quick_grid",
     "run_cell",
     "run_cells",
@@ -184,8 +185,8 @@ def run_cell(cell: Cell) -> dict[str, Any]:
             "episodes_detail": [r.as_dict() for r in results]}
 
 
-def _ray_map(cells: Sequence[Cell], address: str,
-             advance: Callable[[], None]) -> list[dict[str, Any]]:
+def _ray_map(fn: Callable[[Any], Any], items: Sequence[Any], address: str,
+             advance: Callable[[], None]) -> list[Any]:
     try:
         import ray
     except ImportError as err:
@@ -194,44 +195,46 @@ def _ray_map(cells: Sequence[Cell], address: str,
         try:
             ray.init(address=address, log_to_driver=False)
         except (ConnectionError, RuntimeError) as err:
-            # no cluster at that address: a usage error, before any cell runs
+            # no cluster at that address: a usage error, before any task runs
             raise ValueError(f"--ray-address {address!r}: {err}") from None
-    remote = ray.remote(num_cpus=1)(run_cell)
-    refs = [remote.remote(c) for c in cells]
+    remote = ray.remote(num_cpus=1)(fn)
+    refs = [remote.remote(item) for item in items]
     index = {ref: i for i, ref in enumerate(refs)}
-    out: list[dict[str, Any] | None] = [None] * len(cells)
+    out: list[Any] = [None] * len(items)
     pending = list(refs)
     while pending:
         done, pending = ray.wait(pending, num_returns=1)
         for ref in done:
             out[index[ref]] = ray.get(ref)
             advance()
-    return [r for r in out if r is not None]
+    return out
 
 
-def run_cells(cells: Sequence[Cell], workers: int = 1, ray_address: str | None = None,
-              progress: bool = True) -> list[dict[str, Any]]:
-    """Run the cells in order of the list: serially (``workers=1``), in ``workers`` local
-    processes, or as Ray tasks on the cluster at ``ray_address`` (an already initialised Ray
-    is used as it is)."""
+def map_tasks(fn: Callable[[Any], Any], items: Sequence[Any], workers: int = 1,
+              ray_address: str | None = None, progress: bool = True,
+              desc: str = "tasks") -> list[Any]:
+    """``[fn(item) for item in items]`` in order: serially (``workers=1``), in ``workers``
+    local processes, or as Ray tasks (one CPU each) on the cluster at ``ray_address`` (an
+    already initialised Ray is used as it is). ``fn`` must be importable by the workers (a
+    module-level function). The benchmark grid and ``bipedenv sweep`` run through it."""
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers!r}")
     from tqdm import tqdm
 
-    bar = tqdm(total=len(cells), desc="bench cells", unit="cell", disable=not progress)
+    bar = tqdm(total=len(items), desc=desc, unit="task", disable=not progress)
     try:
         if ray_address is not None:
-            return _ray_map(cells, ray_address, lambda: bar.update(1))
+            return _ray_map(fn, items, ray_address, lambda: bar.update(1))
         if workers == 1:
             results = []
-            for cell in cells:
-                results.append(run_cell(cell))
+            for item in items:
+                results.append(fn(item))
                 bar.update(1)
             return results
         # spawn: workers start clean (no forked MuJoCo/torch state), as on macOS and Windows
         context = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-            futures = [pool.submit(run_cell, c) for c in cells]
+            futures = [pool.submit(fn, item) for item in items]
             results = []
             for future in futures:
                 results.append(future.result())
@@ -239,6 +242,13 @@ def run_cells(cells: Sequence[Cell], workers: int = 1, ray_address: str | None =
             return results
     finally:
         bar.close()
+
+
+def run_cells(cells: Sequence[Cell], workers: int = 1, ray_address: str | None = None,
+              progress: bool = True) -> list[dict[str, Any]]:
+    """Run the cells in order of the list (:func:`map_tasks`: serially, in ``workers`` local
+    processes, or as Ray tasks on the cluster at ``ray_address``)."""
+    return map_tasks(run_cell, cells, workers, ray_address, progress, desc="bench cells")
 
 
 _COLUMNS = ("robot", "terrain", "level", "push", "policy", "episodes", "success_rate",

@@ -1,4 +1,5 @@
-"""The ``bipedenv`` command line: demo, eval, video, bench, train, curves (``CMD --help``)."""
+"""The ``bipedenv`` command line: demo, eval, video, bench, bench-speed, train, sweep,
+pretrained, curves (``CMD --help``)."""
 
 from __future__ import annotations
 
@@ -419,6 +420,10 @@ def _check_train(args: argparse.Namespace) -> None:
     if args.mode is not None:
         env_kwargs = {**env_kwargs, "action_mode": args.mode}
     max_steps = params.get("max_episode_steps")
+    if max_steps is None:
+        from bipedenv.training import episode_steps
+
+        max_steps = episode_steps(params)[0]  # the yml's TimeLimit env_wrapper
     if max_steps is not None and (isinstance(max_steps, bool) or not isinstance(max_steps, int)
                                   or max_steps < 1):
         raise ValueError(f"max_episode_steps must be an integer >= 1, got {max_steps!r}")
@@ -426,19 +431,67 @@ def _check_train(args: argparse.Namespace) -> None:
     probe_dir(args.out, "--out")
 
 
-def _cmd_train(args: argparse.Namespace) -> int:
-    from bipedenv.training import train
+def _train_kwargs(args: argparse.Namespace) -> dict[str, Any]:
+    """What train and sweep share: budget, envs, evaluation, checkpoints, threads."""
+    return {"timesteps": args.timesteps, "n_envs": args.n_envs,
+            "hyperparams": args.hyperparams, "overrides": args.set,
+            "eval_freq": args.eval_freq, "eval_episodes": args.eval_episodes,
+            "eval_max_steps": args.eval_max_steps, "checkpoint_freq": args.checkpoint_freq,
+            "vec_env": args.vec_env, "torch_threads": args.torch_threads}
 
-    _check_train(args)
-    run = train(algo=args.algo, env_id=args.env_id, mode=args.mode, timesteps=args.timesteps,
-                seed=args.seed, out=args.out, n_envs=args.n_envs, hyperparams=args.hyperparams,
-                overrides=args.set, eval_freq=args.eval_freq, eval_episodes=args.eval_episodes,
-                eval_max_steps=args.eval_max_steps, checkpoint_freq=args.checkpoint_freq,
-                progress=not args.no_progress)
-    print(f"trained {args.algo} ({run['env_kwargs']['action_mode']}) on {args.env_id} for "
-          f"{run['timesteps']} steps in {run['wall_time_s']:.0f} s")
-    print(f"wrote {args.out} (model.zip, vecnormalize.pkl, best_model.zip, checkpoints/, "
+
+def _cmd_train(args: argparse.Namespace) -> int:
+    from bipedenv.training import read_run, resume, train
+
+    if args.resume is not None:
+        read_run(args.resume)  # a train run folder, or a one-line error
+        run = resume(args.resume, timesteps=args.timesteps, progress=not args.no_progress,
+                     torch_threads=args.torch_threads)
+        out = args.resume
+    else:
+        _check_train(args)
+        run = train(algo=args.algo, env_id=args.env_id, mode=args.mode, seed=args.seed,
+                    out=args.out, progress=not args.no_progress, **_train_kwargs(args))
+        out = args.out
+    print(f"trained {run['algo']} ({run['env_kwargs']['action_mode']}) on {run['env_id']} to "
+          f"{run['timesteps']} steps in {run['wall_time_s']:.0f} s "
+          f"({run['steps_per_s'] or 0:.0f} steps/s without evaluations)")
+    print(f"wrote {out} (model.zip, vecnormalize.pkl, best_model.zip, checkpoints/, "
           f"evaluations.csv, run.json{', tb/' if run['tensorboard'] else ''})")
+    return 0
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from bipedenv import sweep
+
+    probe_dir(args.out, "--out")
+    if args.ray_address is not None and importlib.util.find_spec("ray") is None:
+        raise ValueError("--ray-address needs ray: pip install 'bipedenv[cluster]'")
+    env_ids = list(args.env_ids or []) + [sweep.env_id_for(r) for r in args.robots or []]
+    if not env_ids:
+        env_ids = [sweep.env_id_for(r) for r in ("seven_link", "five_link")]
+    runs = sweep.plan(env_ids, args.arms, args.seeds, args.out, **_train_kwargs(args))
+    rows = sweep.run_sweep(runs, workers=args.workers, ray_address=args.ray_address,
+                           progress=not args.no_progress)
+    paths = sweep.write_table(rows, args.out)
+    print(sweep.markdown_table(rows), end="")
+    for path in paths:
+        print(f"wrote {path}")
+    return 0
+
+
+def _cmd_pretrained(args: argparse.Namespace) -> int:
+    from bipedenv.policies import pretrained_models
+
+    models = [m.as_dict() for m in pretrained_models().values()]
+    if args.json:
+        print(json.dumps(models, indent=2))
+        return 0
+    if not models:
+        print("no pretrained models in the registry")
+    for m in models:
+        print(f"{m['name']}: {m['algo']} {m['mode']} on {m['env_id']} "
+              f"{json.dumps(m['env_kwargs'])} - {m['description']}")
     return 0
 
 
@@ -465,12 +518,51 @@ def _cmd_curves(args: argparse.Namespace) -> int:
     return 0
 
 
+def _training_options(parser: argparse.ArgumentParser) -> None:
+    """The options train and sweep share."""
+    from bipedenv.training import (
+        CHECKPOINT_FREQ,
+        DEFAULT_VEC_ENV,
+        EVAL_EPISODES,
+        EVAL_FREQ,
+        EVAL_MAX_STEPS,
+        VEC_ENVS,
+    )
+
+    parser.add_argument("--timesteps", type=positive_int, default=None,
+                        help="budget (default: n_timesteps)")
+    parser.add_argument("--n-envs", type=int_in(1, MAX_N_ENVS), default=None,
+                        help=f"parallel envs (default: the yml's n_envs; at most {MAX_N_ENVS})")
+    parser.add_argument("--vec-env", choices=VEC_ENVS, default=DEFAULT_VEC_ENV,
+                        help="how the envs step: dummy (in-process, the default), subproc "
+                        "(one process each), batched (bipedenv's batched vector env)")
+    parser.add_argument("--torch-threads", type=int_in(0, 256), default=1,
+                        help="torch (and OMP/MKL) threads per run (default 1: fastest for "
+                        "these MLPs; 0 leaves torch's default)")
+    parser.add_argument("--hyperparams", type=Path, default=None,
+                        help="a yml file to use instead")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="override a hyperparameter (dotted keys, YAML values), e.g. "
+                        "env_kwargs.residual_scale=0.3; repeatable")
+    parser.add_argument("--eval-freq", type=int_in(0), default=EVAL_FREQ,
+                        help=f"steps between validation evaluations (default {EVAL_FREQ}; "
+                        "0: none)")
+    parser.add_argument("--eval-episodes", type=positive_int, default=EVAL_EPISODES,
+                        help=f"validation episodes per evaluation (default {EVAL_EPISODES})")
+    parser.add_argument("--eval-max-steps", type=positive_int, default=EVAL_MAX_STEPS,
+                        help=f"validation episode length (default {EVAL_MAX_STEPS})")
+    parser.add_argument("--checkpoint-freq", type=positive_int, default=CHECKPOINT_FREQ,
+                        help=f"steps between checkpoints (default {CHECKPOINT_FREQ})")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
 def build_parser() -> argparse.ArgumentParser:
     import bipedenv
     from bipedenv.bench import FAMILIES, PUSHES_NS, SEEDS
     from bipedenv.bench import MAX_STEPS as BENCH_STEPS
     from bipedenv.evaluation import DEFAULT_ENV_ID
     from bipedenv.models import ROBOTS
+    from bipedenv.sweep import ARMS as SWEEP_ARMS
     from bipedenv.training import ALGOS, EVAL_SEED, MODES
 
     env_ids = sorted(bipedenv.ENV_IDS)
@@ -490,7 +582,8 @@ def build_parser() -> argparse.ArgumentParser:
                       help="render both robots on every terrain (PNGs) instead of walking")
     demo.set_defaults(func=_cmd_demo)
 
-    policy_help = "'reference' (the analytical controller) or a trained model PATH.zip"
+    policy_help = ("'reference' (the analytical controller), a trained model PATH.zip or "
+                   "pretrained:NAME (bipedenv pretrained)")
     env_help = ("env id (default: the model's, or the 7-link flat env for the reference); "
                 f"choices: {', '.join(env_ids)}")
     kwargs_help = ('JSON object of env kwargs over the model\'s, e.g. \'{"terrain": "rough", '
@@ -562,32 +655,46 @@ def build_parser() -> argparse.ArgumentParser:
 
     tr = sub.add_parser("train", help="train PPO/SAC, residual on the reference or raw torque",
                         description="Hyperparameters from bipedenv/hyperparams/{algo}.yml by env "
-                        "id (or --hyperparams), overridden by the flags and --set.")
+                        "id (or --hyperparams), overridden by the flags and --set. Torch runs "
+                        "--torch-threads threads and the envs step in-process (--vec-env).")
     tr.add_argument("--algo", choices=ALGOS, default="ppo")
     tr.add_argument("--mode", choices=MODES, default=None,
                     help="action mode (default: the yml's env_kwargs, residual)")
-    tr.add_argument("--timesteps", type=positive_int, default=None,
-                    help="budget (default: n_timesteps)")
     tr.add_argument("--env-id", choices=env_ids, default=DEFAULT_ENV_ID, metavar="ENV_ID",
                     help=f"choices: {', '.join(env_ids)}")
     tr.add_argument("--seed", type=train_seed, default=0)
     tr.add_argument("--out", type=Path, default=Path("runs/ppo"), help="output folder")
-    tr.add_argument("--n-envs", type=int_in(1, MAX_N_ENVS), default=None,
-                    help=f"parallel envs (SubprocVecEnv, at most {MAX_N_ENVS})")
-    tr.add_argument("--hyperparams", type=Path, default=None, help="a yml file to use instead")
-    tr.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                    help="override a hyperparameter (dotted keys, YAML values), e.g. "
-                    "env_kwargs.residual_scale=0.3; repeatable")
-    tr.add_argument("--eval-freq", type=positive_int, default=10_000,
-                    help="steps between evaluations")
-    tr.add_argument("--eval-episodes", type=positive_int, default=5,
-                    help="episodes per evaluation")
-    tr.add_argument("--eval-max-steps", type=positive_int, default=1000,
-                    help="evaluation episode length")
-    tr.add_argument("--checkpoint-freq", type=positive_int, default=50_000,
-                    help="steps between saves")
-    tr.add_argument("--no-progress", action="store_true", help="no progress bar")
+    tr.add_argument("--resume", type=Path, default=None, metavar="RUN_DIR",
+                    help="continue this run from its newest checkpoint (step count, "
+                    "VecNormalize statistics, SAC replay buffer) to --timesteps or its budget; "
+                    "its run.json supplies every other setting")
+    _training_options(tr)
     tr.set_defaults(func=_cmd_train)
+
+    sw = sub.add_parser("sweep", help="train env ids x arms x seeds, resumable, one table",
+                        description="One run per env id x arm x seed in OUT/<env_id>_<arm>_s<seed>"
+                        " on local processes (--workers) or a Ray cluster (--ray-address); "
+                        "re-running skips finished runs and resumes unfinished ones; writes "
+                        "sweep.csv and sweep.md.")
+    sw.add_argument("--seeds", nargs="+", type=train_seed, default=[0, 1, 2, 3, 4])
+    sw.add_argument("--arms", nargs="+", choices=list(SWEEP_ARMS), default=["residual"],
+                    help="residual/torque/command: PPO in that action mode; sac: residual SAC")
+    sw.add_argument("--robots", nargs="+", choices=ROBOTS, default=None,
+                    help="train each robot's push task (its flat env until that is registered)")
+    sw.add_argument("--env-ids", nargs="+", choices=env_ids, default=None, metavar="ENV_ID",
+                    help="env ids to train on (with --robots: both); default: both robots")
+    sw.add_argument("--out", type=Path, default=Path("runs/sweep"), help="root folder")
+    sw.add_argument("--workers", type=positive_int, default=os.cpu_count() or 1,
+                    help="local worker processes, one run each (default: one per CPU)")
+    sw.add_argument("--ray-address", default=None,
+                    help="run on this Ray cluster ('auto', 'ray://host:10001', 'local')")
+    _training_options(sw)
+    sw.set_defaults(func=_cmd_sweep)
+
+    pt = sub.add_parser("pretrained", help="list the pretrained models (eval --policy "
+                        "pretrained:NAME)")
+    pt.add_argument("--json", action="store_true", help="print JSON instead of text")
+    pt.set_defaults(func=_cmd_pretrained)
 
     cu = sub.add_parser("curves", help="plot learning curves (evaluations.csv) of train runs")
     cu.add_argument("--runs", nargs="+", required=True, metavar="LABEL=RUN_DIR",
@@ -601,6 +708,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    for item in argv:
+        # Python 3.11's argparse drops a '--' value ('--episodes=--') before the type check
+        # and hands the command an empty list.
+        if item.startswith("--") and item.endswith("=--"):
+            parser.error(f"argument {item[:-3]}: expected one argument, got '--'")
     args = parser.parse_args(argv)
     try:
         return int(args.func(args))

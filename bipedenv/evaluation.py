@@ -43,6 +43,7 @@ __all__ = [
     "EpisodeMetrics",
     "NormalizedPolicy",
     "Policy",
+    "PRETRAINED",
     "REFERENCE",
     "RUN_FILE",
     "Summary",
@@ -56,6 +57,8 @@ __all__ = [
 
 DEFAULT_ENV_ID = "BTSLIPWalker7Link-v0"
 REFERENCE = "reference"
+# "pretrained:NAME": a model of the registry (bipedenv.policies.pretrained_models)
+PRETRAINED = "pretrained:"
 # Written by bipedenv.training next to the model: algorithm, env id and env kwargs of the run.
 RUN_FILE = "run.json"
 # Below this mean speed an episode that survived is "standing", not walking (m/s).
@@ -206,22 +209,32 @@ def policy_env_kwargs(spec: str) -> tuple[str | None, dict[str, Any]]:
     an evaluation must build the same observation and action spaces."""
     if spec == REFERENCE:
         return None, {}
+    if spec.startswith(PRETRAINED):
+        from bipedenv.policies import pretrained_model
+
+        entry = pretrained_model(spec[len(PRETRAINED):])
+        return entry.env_id, dict(entry.env_kwargs)
     run = _run_info(_model_path(spec))
     return run.get("env_id"), dict(run.get("env_kwargs", {}))
 
 
 def _model_path(spec: str) -> Path:
+    if spec.startswith(PRETRAINED):
+        from bipedenv.policies import pretrained_model
+
+        return pretrained_model(spec[len(PRETRAINED):]).model
     path = Path(spec)
     if path.suffix != ".zip":
-        raise ValueError(f"policy must be {REFERENCE!r} or a path to a model .zip, got {spec!r}")
+        raise ValueError(f"policy must be {REFERENCE!r} or a path to a model .zip (or "
+                         f"{PRETRAINED}NAME, see `bipedenv pretrained`), got {spec!r}")
     if not path.is_file():
         raise ValueError(f"no model file at {path}")
     return path
 
 
 def load_policy(spec: str, env: gym.Env) -> Policy:
-    """``"reference"`` (the analytical controller of ``env``) or a saved SB3 model ``PATH.zip``
-    (with its VecNormalize statistics when they were saved beside it)."""
+    """``"reference"`` (the analytical controller of ``env``), a saved SB3 model ``PATH.zip``
+    (with its VecNormalize statistics when they were saved beside it) or ``pretrained:NAME``."""
     if spec == REFERENCE:
         from bipedenv.policies import ReferencePolicy
 

@@ -211,17 +211,26 @@ def canonical(params: Mapping[str, Any]) -> dict[str, Any]:
 
 def load_hyperparams(algo: str, env_id: str, path: str | Path | None = None) -> dict[str, Any]:
     """The hyperparameter entry of ``env_id`` from the packaged ``{algo}.yml`` or from
-    ``path``, in :func:`canonical` form."""
+    ``path`` (its ``default`` entry for a bipedenv id it does not list, as in RL Zoo), in
+    :func:`canonical` form."""
     _choice("algo", algo, ALGOS)
     if path is None:
         text = resources.files("bipedenv").joinpath("hyperparams", f"{algo}.yml").read_text()
     else:
         text = Path(path).read_text()
     table = yaml.safe_load(text) or {}
+    if env_id not in table and env_id in _registered() and "default" in table:
+        env_id = "default"  # as RL Zoo does: a bipedenv id without its own entry
     if env_id not in table:
         keys = sorted(k for k in table if k != "default")
         raise ValueError(f"no {algo} hyperparameters for env id {env_id!r}; valid choices: {keys}")
     return canonical(table[env_id])
+
+
+def _registered() -> tuple[str, ...]:
+    import bipedenv
+
+    return tuple(bipedenv.ENV_IDS)
 
 
 def apply_overrides(params: dict[str, Any], overrides: Sequence[str]) -> dict[str, Any]:

@@ -18,6 +18,8 @@ COMMANDS = {
     "train": "--algo",
     "curves": "--runs",
     "bench-speed": "--skip-vector",
+    "sweep": "--arms",
+    "pretrained": "--json",
 }
 
 
@@ -69,9 +71,13 @@ def test_train_then_eval_the_model(tmp_path: Path, capsys: pytest.CaptureFixture
     record = json.loads(capsys.readouterr().out)
     assert record["env_id"] == "BTSLIPWalker7Link-v0"
     assert record["env_kwargs"]["action_mode"] == "residual"
-    summary = record["summary"]
-    assert summary["episodes"] == 2 and 0.0 <= summary["success_rate"] <= 1.0
-    assert all(e["steps"] >= 1 for e in record["episodes"])
+    summary, episodes = record["summary"], record["episodes"]
+    # the summary is of these episodes, on the evaluation seeds (never a training seed)
+    assert [e["seed"] for e in episodes] == [1_000_000, 1_000_001]
+    assert summary["episodes"] == 2
+    assert summary["success_rate"] == sum(e["success"] for e in episodes) / 2
+    assert summary["distance_mean"] == pytest.approx(sum(e["distance"] for e in episodes) / 2)
+    assert all(1 <= e["steps"] <= 100 for e in episodes)
     # the same model through the benchmark grid, on its own robot only
     assert main(["bench", "--quick", "--no-reference", "--policy", str(out / "model.zip"),
                  "--out", str(tmp_path / "bench")]) == 0
@@ -91,3 +97,63 @@ def test_demo_and_video_write_their_files(tmp_path: Path,
                  "--width", "160", "--height", "120"]) == 0
     assert video.stat().st_size > 0
     assert f"wrote {video}" in capsys.readouterr().out
+
+
+TINY_TRAIN = ["--set", "n_steps=64", "--set", "batch_size=64", "--set", "n_epochs=1",
+              "--set", "policy_kwargs.net_arch=[8, 8]", "--set", "max_episode_steps=100",
+              "--n-envs", "1", "--no-progress"]
+
+
+def test_sweep_runs_resumes_and_skips(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    sweep = ["sweep", "--seeds", "0", "--arms", "residual", "--env-ids", "BTSLIPWalker7Link-v0",
+             "--workers", "1", "--eval-freq", "64", "--eval-episodes", "1",
+             "--eval-max-steps", "20", "--out", str(tmp_path), *TINY_TRAIN]
+    run = tmp_path / "BTSLIPWalker7Link-v0_residual_s0"
+    assert main([*sweep, "--timesteps", "64"]) == 0
+    assert json.loads((run / "run.json").read_text())["timesteps"] == 64
+    # a larger budget resumes the run; the same budget again leaves it alone
+    assert main([*sweep, "--timesteps", "128"]) == 0
+    record = json.loads((run / "run.json").read_text())
+    assert record["timesteps"] == 128 and len(record["segments"]) == 2
+    assert main([*sweep, "--timesteps", "128"]) == 0
+    assert json.loads((run / "run.json").read_text()) == record
+    table = (tmp_path / "sweep.md").read_text()
+    assert "| BTSLIPWalker7Link-v0 | residual | 0 | finished | 128 |" in table
+    assert (tmp_path / "sweep.csv").is_file()
+    assert f"wrote {tmp_path / 'sweep.csv'}" in capsys.readouterr().out
+
+
+def test_pretrained_model_lists_loads_and_evaluates(tmp_path: Path, monkeypatch,
+                                                    capsys: pytest.CaptureFixture[str]) -> None:
+    import numpy as np
+
+    from bipedenv.policies import load_pretrained
+
+    assert main(["train", "--timesteps", "64", "--env-id", "BTSLIPWalker7Link-v0",
+                 "--eval-freq", "0", "--out", str(tmp_path / "models" / "tiny"),
+                 *TINY_TRAIN]) == 0
+    registry = tmp_path / "registry.yml"
+    registry.write_text(
+        "models:\n  tiny:\n    env_id: BTSLIPWalker7Link-v0\n"
+        "    env_kwargs: {action_mode: residual}\n    algo: ppo\n    mode: residual\n"
+        "    path: models/tiny\n    description: a 64-step test model\n")
+    monkeypatch.setenv("BIPEDENV_PRETRAINED", str(registry))
+    capsys.readouterr()
+    assert main(["pretrained", "--json"]) == 0
+    (entry,) = json.loads(capsys.readouterr().out)
+    assert entry["name"] == "tiny" and entry["algo"] == "ppo" and entry["mode"] == "residual"
+    assert entry["env_id"] == "BTSLIPWalker7Link-v0"
+    assert main(["eval", "--policy", "pretrained:tiny", "--episodes", "1", "--max-steps", "50",
+                 "--json"]) == 0
+    record = json.loads(capsys.readouterr().out)
+    assert record["env_id"] == "BTSLIPWalker7Link-v0" and record["episodes"][0]["steps"] >= 1
+    policy = load_pretrained("tiny")
+    env = policy.make_env(max_episode_steps=10)
+    obs, _ = env.reset(seed=0)
+    action, _ = policy.predict(obs)
+    assert action.shape == env.action_space.shape and np.all(np.isfinite(action))
+    env.close()
+    with pytest.raises(SystemExit) as exit_info:
+        main(["eval", "--policy", "pretrained:nope", "--episodes", "1"])
+    assert exit_info.value.code == 2
+    assert "valid choices: ['tiny']" in capsys.readouterr().err
