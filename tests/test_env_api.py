@@ -3,6 +3,7 @@ rewards and bad input."""
 
 from __future__ import annotations
 
+import math
 import subprocess
 import sys
 import warnings
@@ -161,16 +162,30 @@ def test_observation_reads_the_named_quantities() -> None:
 
 @pytest.mark.parametrize("mode", MODES)
 def test_reward_is_the_exact_sum_of_its_terms(mode: str) -> None:
-    env = gym.make("BTSLIPWalker5Link-v0", action_mode=mode, target_speed=0.8)
-    env.reset(seed=1)
+    env = gym.make("BTSLIPWalker5Link-v0", action_mode=mode, target_speed=0.8,
+                   ctrl_cost_weight=0.3, residual_cost_weight=0.2)
+    _, info = env.reset(seed=1)
+    base = env.unwrapped
+    limit = base.model.actuator_ctrlrange[:, 1]
+    env.action_space.seed(0)
     for _ in range(30):
-        _, reward, terminated, truncated, info = env.step(env.action_space.sample())
+        x_before = info["x_position"]
+        action = env.action_space.sample()
+        _, reward, terminated, truncated, info = env.step(action)
         terms = [info[k] for k in ("reward_forward", "reward_alive", "reward_ctrl",
                                    "reward_residual")]
         assert reward == terms[0] + terms[1] + terms[2] + terms[3]
-        assert 0.0 <= info["reward_forward"] <= 1.0  # speed tracking is bounded
-        assert info["reward_ctrl"] < 0.0
-        assert (info["reward_residual"] < 0.0) == (mode == "residual")
+        # each term from its documented formula, recomputed from the step's own numbers
+        speed = (info["x_position"] - x_before) / base.dt
+        assert info["reward_forward"] == pytest.approx(math.exp(-((speed - 0.8) / 0.25) ** 2),
+                                                       rel=1e-9)
+        assert info["reward_alive"] == (0.0 if terminated else 1.0)
+        torques = base._applied if mode == "residual" else action * limit
+        assert info["reward_ctrl"] == pytest.approx(-0.3 * np.mean((torques / limit) ** 2),
+                                                    rel=1e-9)
+        residual = -0.2 * np.mean(np.square(action, dtype=np.float64))
+        assert info["reward_residual"] == pytest.approx(residual if mode == "residual" else 0.0,
+                                                        rel=1e-6)
         if terminated or truncated:
             break
     env.close()

@@ -116,6 +116,46 @@ def test_zero_residual_is_the_reference_controller_bit_for_bit(robot: str) -> No
 
 
 @pytest.mark.parametrize("robot", ["five_link", "seven_link"])
+def test_a_residual_adds_scale_times_action_times_limit_to_the_reference(robot: str) -> None:
+    """Documented: torque = clip(reference + residual_scale * action * limit, limits), with the
+    reference recomputed at every physics step. The same start is run by the controller alone
+    with that formula applied by hand; every physics step's torque must match the env's, and
+    the residual must move the torques (a sign flip, a wrong scale or an ignored residual
+    fail)."""
+    scale, steps = 0.3, 40
+    env = gym.make("BTSLIPWalker-v0", robot=robot, residual_scale=scale)
+    env.reset(seed=5)
+    base = env.unwrapped
+    biped = build_model(robot, base.terrain)
+    model, data = biped.model, mujoco.MjData(biped.model)
+    data.qpos[:], data.qvel[:] = base.data.qpos, base.data.qvel
+    mujoco.mj_forward(model, data)
+    controller = ReferenceController(model, robot)
+    lo, hi = model.actuator_ctrlrange.T
+    limit = hi  # symmetric ranges: the torque limit of each motor
+    assert np.array_equal(lo, -hi)
+    rng = np.random.default_rng(0)
+    moved = 0.0
+    for _ in range(steps):
+        action = rng.uniform(-1.0, 1.0, model.nu)
+        _, _, terminated, _, _ = env.step(action)
+        assert not terminated
+        for k in range(base.frame_skip):
+            mujoco.mj_step1(model, data)
+            reference = np.array(controller(model, data))
+            expected = np.clip(reference + scale * action * limit, lo, hi)
+            np.testing.assert_allclose(base._applied[k], expected, rtol=0, atol=1e-9)
+            moved = max(moved, float(np.max(np.abs(expected - np.clip(reference, lo, hi))
+                                            / limit)))
+            data.ctrl[:] = expected
+            mujoco.mj_step2(model, data)
+    # the torques applied are the torques the physics ran with
+    np.testing.assert_allclose(base.data.qpos, data.qpos, rtol=0, atol=1e-9)
+    assert moved > 0.5 * scale  # the residual shifted some torque by most of its full size
+    env.close()
+
+
+@pytest.mark.parametrize("robot", ["five_link", "seven_link"])
 def test_reference_policy_walks_in_torque_mode_at_1khz(robot: str) -> None:
     env = gym.make("BTSLIPWalker-v0", robot=robot, action_mode="torque", frame_skip=1,
                    reference_in_loop=True)

@@ -37,7 +37,40 @@ def test_reference_walks_flat_ground() -> None:
         # the 7-link's nominal gait is ~0.8 m/s
         assert 0.6 < r.mean_speed < 1.1
         assert r.distance == pytest.approx(r.mean_speed * r.duration)
-        assert 0.1 < r.cost_of_transport < 3.0
+
+
+@pytest.mark.parametrize("mode", ["residual", "torque"])
+def test_cost_of_transport_is_the_motor_work_over_weight_times_distance(mode: str) -> None:
+    """The documented CoT, sum |tau omega| dt / (m g distance) with the motor power sampled
+    once per env step, computed here from MuJoCo's own actuator force and velocity, the
+    model's body masses and the recorded hip positions."""
+    # torque mode: the reference's torques held for one physics step (frame_skip 1) walk
+    steps, kwargs = (250, {}) if mode == "residual" else (600, {"frame_skip": 1,
+                                                                "reference_in_loop": True})
+    env = make_env(FLAT, max_episode_steps=steps, action_mode=mode, **kwargs)
+    base = env.unwrapped
+    model, data = base.model, base.data
+    power: list[float] = []
+    x: list[float] = []
+
+    def record(info: dict) -> None:
+        power.append(float(np.sum(np.abs(data.actuator_force * data.actuator_velocity))))
+        x.append(float(info["x_position"]))
+
+    try:
+        _, info = env.reset(seed=4)
+        x0 = float(info["x_position"])
+        policy = load_policy("reference", env)
+        r = run_episode(env, policy, seed=4, on_step=record)
+    finally:
+        env.close()
+    dt = base.frame_skip * model.opt.timestep
+    weight = float(np.sum(model.body_mass)) * 9.81
+    distance = x[-1] - x0
+    assert r.steps == len(power) == steps and distance > 0.4
+    assert r.distance == pytest.approx(distance, rel=1e-12)
+    assert r.cost_of_transport == pytest.approx(sum(power) * dt / (weight * distance),
+                                                rel=1e-6)
 
 
 def test_torque_predict_and_zero_residual_give_the_same_metrics() -> None:

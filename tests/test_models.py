@@ -218,31 +218,46 @@ def test_foot_forces_carry_the_weight_standing() -> None:
 
 
 @pytest.mark.parametrize("robot", ROBOTS)
-def test_contact_flag_scan_matches_a_loop_over_the_contacts(robot: str) -> None:
-    """The env's per-step flag scan (a scalar loop) against the vectorised scan and against
-    MuJoCo's contact objects, while a limp robot falls onto rough ground (feet, then shins or
-    trunk touching)."""
+def test_contact_scan_matches_mujocos_contacts_and_body_forces(robot: str) -> None:
+    """The env's contact scan against quantities it does not compute: its flags and first
+    non-foot geom against a loop over MuJoCo's contact objects, its per-geom forces (summed
+    per foot body) against the body's external force from ``mj_rnePostConstraint``, while a
+    limp robot falls onto rough ground (feet, then shins or trunk touching)."""
     biped = build_model(robot, terrain=Rough(amplitude=0.03, seed=4, start=-1.0))
     model, data = biped.model, mujoco.MjData(biped.model)
     physics = BipedPhysics(biped, data)
     names = list(biped.info.foot_geoms)
     terrain = model.geom("terrain").id
+    bodies = [int(model.geom(n).bodyid[0]) for n in names]
     rng = np.random.default_rng(0)
-    seen_foot = seen_other = 0
+    seen_foot = seen_other = seen_force = 0
     for step in range(3000):
         data.ctrl[:] = rng.uniform(-0.3, 0.3, model.nu) * model.actuator_ctrlrange[:, 1]
         mujoco.mj_step(model, data)
         if step % 10:
             continue
-        fast, full = physics.scan_contacts(forces=False), physics.scan_contacts()
+        scan, flags_only = physics.scan_contacts(), physics.scan_contacts(forces=False)
         touching = [int(c.geom2 if c.geom1 == terrain else c.geom1)
                     for c in (data.contact[i] for i in range(data.ncon))
                     if terrain in (c.geom1, c.geom2)]
         flags = [model.geom(n).id in touching for n in names]
         others = [model.geom(g).name for g in touching if model.geom(g).name not in names]
-        assert fast.foot_contacts.tolist() == full.foot_contacts.tolist() == flags
-        assert fast.non_foot_geom == full.non_foot_geom == (others[0] if others else None)
-        assert not fast.foot_forces.any()
+        assert scan.foot_contacts.tolist() == flags
+        assert scan.non_foot_geom == (others[0] if others else None)
+        assert flags_only.foot_contacts.tolist() == flags
+        assert not flags_only.foot_forces.any()
+        # Bodies whose every terrain contact is a foot geom: their contact force is the sum
+        # of their foot geoms' GRFs (the 5-link's shin shares its body with the foot).
+        touching_bodies = {int(model.geom_bodyid[g]) for g in touching
+                           if model.geom(g).name not in names}
+        mujoco.mj_rnePostConstraint(model, data)
+        for body in set(bodies) - touching_bodies:
+            mine = [k for k, b in enumerate(bodies) if b == body]
+            expected = data.cfrc_ext[body, [3, 5]]
+            np.testing.assert_allclose(scan.foot_forces[mine].sum(axis=0), expected,
+                                       rtol=1e-6, atol=1e-6)
+            seen_force += bool(np.abs(expected).max() > 1.0)
         seen_foot += any(flags)
         seen_other += bool(others)
-    assert seen_foot > 10 and seen_other > 10  # both kinds of contact were exercised
+    # both kinds of contact, and loaded feet, were exercised
+    assert seen_foot > 10 and seen_other > 10 and seen_force > 10

@@ -105,9 +105,9 @@ def test_walks_five_seconds_on_flat_ground(walk: Walk) -> None:
     assert 0.6 < walk.late_speed < 0.9  # target band around the thesis's ~0.75 m/s
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("terrain", [None, thesis_terrain("seven_link")], ids=["flat", "thesis"])
-@pytest.mark.parametrize("seed", [0, 11])
+# Seed 0 (~9 s a walk here) runs by default; seed 11 (~13-15 s) stays in the slow set.
+@pytest.mark.parametrize("seed", [0, pytest.param(11, marks=pytest.mark.slow)])
 def test_walks_thirty_seconds(terrain: Terrain | None, seed: int) -> None:
     result = simulate(terrain, seed, 30.0)
     assert result.fell is None

@@ -69,6 +69,29 @@ def test_rough_is_bounded_seeded_and_correlated() -> None:
     assert np.abs(np.diff(a.heights(np.arange(3.0, 20.0, 0.01)))).max() < 0.01
 
 
+@pytest.mark.parametrize("ramp", [0.5, 1.3])
+def test_rough_ramps_linearly_into_the_patch(ramp: float) -> None:
+    """Documented: a linear ramp over ``ramp`` metres after ``start``. Zero ground before the
+    patch, the ramp factor (height over the unramped height of the same seed) rising from 0 to 1
+    as (x - start) / ramp, the full heights after the ramp and flat ground after the patch."""
+    kw = dict(amplitude=0.05, correlation_length=0.2, seed=7, start=2.0, length=6.0)
+    ramped, full = Rough(**kw, ramp=ramp), Rough(**kw, ramp=0.0)
+    start, end = kw["start"], kw["start"] + kw["length"]
+    before = np.linspace(-5.0, start - 1e-9, 500)
+    assert not ramped.heights(before).any()
+    x = np.linspace(start, start + ramp, 2001)
+    z, z_full = ramped.heights(x), full.heights(x)
+    assert z_full.max() > 0.01  # there is ground to ramp
+    ok = z_full > 1e-4
+    factor = z[ok] / z_full[ok]
+    np.testing.assert_allclose(factor, (x[ok] - start) / ramp, rtol=1e-9, atol=1e-12)
+    assert np.all(np.diff(factor) >= -1e-12) and factor[0] < 0.05 and factor[-1] > 0.99
+    after = np.linspace(start + ramp, end, 4001)
+    np.testing.assert_allclose(ramped.heights(after), full.heights(after), rtol=1e-12, atol=0)
+    assert ramped.heights(after).max() > 0.9 * kw["amplitude"]  # the full amplitude is there
+    assert not ramped.heights(np.linspace(end + 1e-9, end + 5.0, 500)).any()
+
+
 def test_make_terrain_by_name_and_bad_input() -> None:
     assert set(TERRAINS) == {"flat", "thesis", "rough", "steps", "slope"}
     assert make_terrain("rough", amplitude=0.06, seed=4) == Rough(amplitude=0.06, seed=4)

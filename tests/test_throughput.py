@@ -64,8 +64,9 @@ def test_cli_and_script_print_json(capsys: pytest.CaptureFixture[str]) -> None:
     assert "| five_link | env torque |" in out.stdout and "| target |" in out.stdout
 
 
-@pytest.mark.parametrize(("argv", "match"), [(["--seconds", "0"], "--seconds must be > 0"),
-                                             (["--rounds", "0"], "--rounds must be >= 1")])
+@pytest.mark.parametrize(("argv", "match"),
+                         [(["--seconds", "0"], "--seconds: must be a number in [0.01, 3600]"),
+                          (["--rounds", "0"], "--rounds: must be an integer in [1, 1000]")])
 def test_bad_arguments_are_usage_errors(argv: list[str], match: str,
                                         capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit) as exit_info:
@@ -77,11 +78,25 @@ def test_bad_arguments_are_usage_errors(argv: list[str], match: str,
 def test_step_profile_accounts_for_the_step(mode: str) -> None:
     parts = throughput.profile_step("five_link", mode, steps=60)
     total = parts["env step, total"]
-    top = {k: v for k, v in parts.items() if not k.startswith(" ") and k != "env step, total"
-           and not k.startswith("raw physics")}
-    assert all(v >= 0 for v in parts.values())
+    rest = "rest of step() (rewards, wrappers, dict merge)"
+    measured = {k: v for k, v in parts.items() if not k.startswith(" ")
+                and k not in ("env step, total", rest) and not k.startswith("raw physics")}
+    # every part the step calls was actually timed (a timer not installed, or installed on
+    # something the step never calls, leaves its part out or at zero)
+    for part in ("action check", "physics loop (_simulate)", "contact scan",
+                 "trunk height (hfield lookup)", "fall check", "observation", "info dict"):
+        assert parts.get(part, 0.0) > 0, part
     assert parts["physics loop (_simulate)"] > 0.3 * total  # the physics is most of a step
-    assert sum(top.values()) == pytest.approx(total, rel=1e-9)  # 'rest' closes the sum
-    # the controller runs inside the physics loop in residual mode only
-    assert ("  reference controller calls" in parts) == (mode == "residual")
+    # The timers nest inside the total's loop: the separately timed parts cannot add up to
+    # more than it, unless a part is counted twice (a nested part, or one listed under the
+    # physics loop, added to the top level). The 'rest' row is what they leave.
+    assert sum(measured.values()) <= total
+    assert parts[rest] == pytest.approx(total - sum(measured.values()), rel=1e-9, abs=1e-9)
+    # The controller runs inside the physics loop in residual mode only; the compiled step
+    # loop (bipedenv.steploop) calls it from inside the kernel, where no Python timer sees it.
+    calls = parts.get("  reference controller calls")
+    if mode == "torque":
+        assert calls is None
+    elif calls is not None:  # the Python loop: listed under the physics loop it runs in
+        assert calls <= parts["physics loop (_simulate)"]
     assert parts["raw physics of the same steps (replay)"] > 0
