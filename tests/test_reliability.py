@@ -255,6 +255,16 @@ def test_a_fixed_push_size_is_accepted() -> None:
     env.close()
 
 
+def test_a_tiny_push_rate_resets_and_never_pushes() -> None:
+    # Found by the fuzz test: the first random push was drawn at t ~ 1e40 s and rejected.
+    env = gym.make("BTSLIPWalker5Link-v0", push_rate=1e-41)
+    for seed in range(3):
+        env.reset(seed=seed)
+        *_, info = env.step(np.zeros(4))
+        assert not info["push_active"]
+    env.close()
+
+
 # --- 7. one type rule: numbers are real numbers, flags are bools ------------------------------
 @pytest.mark.parametrize(("kwargs", "match"), [
     ({"ctrl_cost_weight": "0.1"}, "ctrl_cost_weight must be a real number"),

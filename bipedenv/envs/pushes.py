@@ -118,6 +118,8 @@ class PushGenerator:
         if self.rate == 0:
             return None
         t = after + float(rng.exponential(1.0 / self.rate))
+        if t > MAX_PUSH_TIME:  # a tiny rate: the next push would come after any episode
+            return None
         angle = float(rng.uniform(-math.pi, math.pi))
         size = float(rng.uniform(*self.magnitude))
         force = (size * math.cos(angle), size * math.sin(angle))
