@@ -21,6 +21,7 @@ class WorkStarted(AssertionError):
 def no_work(monkeypatch: pytest.MonkeyPatch) -> None:
     import bipedenv.bench
     import bipedenv.evaluation
+    import bipedenv.sweep
     import bipedenv.throughput
     import bipedenv.training
 
@@ -30,6 +31,8 @@ def no_work(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(bipedenv.evaluation, "evaluate", refuse)
     monkeypatch.setattr(bipedenv.bench, "run_cells", refuse)
     monkeypatch.setattr(bipedenv.training, "train", refuse)
+    monkeypatch.setattr(bipedenv.training, "resume", refuse)
+    monkeypatch.setattr(bipedenv.sweep, "run_sweep", refuse)
     monkeypatch.setattr(bipedenv.training, "plot_learning_curves", refuse)
     monkeypatch.setattr(bipedenv.throughput, "run", refuse)
     monkeypatch.setattr(cli, "_record", refuse)
@@ -100,7 +103,14 @@ CASES: list[tuple[list[str], str]] = [
     (["train", "--timesteps", "0"], "--timesteps: must be an integer >= 1"),
     (["train", "--n-envs", "100000"], "--n-envs: must be an integer in [1, 256]"),
     (["train", "--seed", "-3"], "--seed: must be an integer in [0,"),
-    (["train", "--eval-freq", "0"], "--eval-freq: must be an integer >= 1"),
+    (["train", "--eval-freq", "-1"], "--eval-freq: must be an integer >= 0"),
+    (["train", "--torch-threads", "300"], "--torch-threads: must be an integer in [0, 256]"),
+    (["train", "--resume", "no_such_run"], "not a bipedenv train run folder"),
+    (["train", "--vec-env", "threads"], "invalid choice"),
+    (["sweep", "--seeds", "-1"], "--seeds: must be an integer in [0,"),
+    (["sweep", "--workers", "0"], "--workers: must be an integer >= 1"),
+    (["sweep", "--arms", "nonsense"], "invalid choice"),
+    (["eval", "--policy", "pretrained:nosuch"], "unknown pretrained model 'nosuch'"),
     (["train", "--eval-episodes", "-1"], "--eval-episodes: must be an integer >= 1"),
     (["train", "--eval-max-steps", "0"], "--eval-max-steps: must be an integer >= 1"),
     (["train", "--checkpoint-freq", "0"], "--checkpoint-freq: must be an integer >= 1"),
@@ -130,7 +140,8 @@ def test_bad_input_is_one_line_and_exit_2(argv: list[str], phrase: str, no_work:
     assert phrase in usage_error(argv, capsys)
 
 
-@pytest.mark.parametrize("command", ["eval", "video", "bench", "train", "demo", "curves"])
+@pytest.mark.parametrize("command", ["eval", "video", "bench", "train", "sweep", "demo",
+                                     "curves"])
 def test_unwritable_out_is_found_before_the_work(command: str, no_work: None, tmp_path: Path,
                                                  capsys: pytest.CaptureFixture[str]) -> None:
     blocker = tmp_path / "a_file"
