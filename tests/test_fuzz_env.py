@@ -13,6 +13,7 @@ random inputs.
 from __future__ import annotations
 
 import copy
+import inspect
 import math
 import os
 import resource
@@ -26,7 +27,7 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 import bipedenv
-from bipedenv.envs import BTSLIPWalkerEnv, Push
+from bipedenv.envs import BipedEnv, BTSLIPWalkerEnv, Push
 from bipedenv.terrain import Flat, Steps
 
 # BIPEDENV_FUZZ_EXAMPLES=N searches N fresh random examples instead of the fixed default set.
@@ -119,6 +120,11 @@ KWARGS: dict[str, st.SearchStrategy[Any]] = {
     "terrain_x_max": num(0, 2500),
     "not_an_argument": JUNK,
 }
+# Every constructor argument is fuzzed, also ones added after this file: a generic strategy for
+# those (numbers around 0, flags, text, junk).
+GENERIC = st.one_of(num(-10, 10), st.booleans(), st.sampled_from(["", "x", "sagittal"]), JUNK)
+KWARGS.update({name: GENERIC for name in inspect.signature(BipedEnv.__init__).parameters
+               if name not in KWARGS and name != "self"})
 
 
 def _named(message: str, kwargs: dict[str, Any]) -> bool:
@@ -197,8 +203,10 @@ def _fuzz_env(env_id: str, kwargs: dict[str, Any], seed: int, data: st.DataObjec
                 env.reset()
         if data.draw(st.booleans(), label="copy"):  # a copy steps like the original
             clone = copy.deepcopy(env)
-            zero = np.zeros(nu)
-            assert np.array_equal(env.step(zero)[0], clone.step(zero)[0])
+            for a in (np.zeros(nu), np.full(nu, 0.3)):
+                ours, theirs = env.step(a), clone.step(a)
+                assert np.array_equal(ours[0], theirs[0]) and ours[1:4] == theirs[1:4]
+                assert ours[4]["fall"] == theirs[4]["fall"]
             clone.close()
     finally:
         env.close()

@@ -15,13 +15,21 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import pytest
+from bipedenv.controllers.seven_link import SevenLinkParams
 
 import bipedenv  # noqa: F401  (registers the ids)
 from bipedenv.envs import BTSLIPWalkerEnv
 from bipedenv.envs.base import DEFAULT_TERRAIN_X_MAX
 from bipedenv.models import MAX_FRICTION
-from bipedenv.terrain import (MAX_HFIELD_COLUMNS, MIN_CORRELATION_LENGTH, HeightfieldGrid,
-                              Rough, Steps, make_terrain, sample)
+from bipedenv.terrain import (
+    MAX_HFIELD_COLUMNS,
+    MIN_CORRELATION_LENGTH,
+    HeightfieldGrid,
+    Rough,
+    Steps,
+    make_terrain,
+    sample,
+)
 from bipedenv.validation import ArgumentTypeError
 
 
@@ -288,6 +296,9 @@ def test_a_tiny_push_rate_resets_and_never_pushes() -> None:
     ({"robot": ["seven_link"]}, "unknown robot"),
     ({"mapping": np.array(["jt", "osc"])}, "unknown mapping"),
     ({"camera_name": 0}, "camera_name must be"),
+    ({"reference_params": "x"}, "reference_params must be None or a SevenLinkParams"),
+    ({"robot": "five_link", "reference_params": SevenLinkParams()},
+     "reference_params must be None or a FiveLinkParams"),
 ])
 def test_wrong_types_raise_naming_the_argument(kwargs: dict, match: str) -> None:
     with pytest.raises((TypeError, ValueError), match=match):

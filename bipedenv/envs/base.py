@@ -25,6 +25,7 @@ from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
 from bipedenv import rewards
 from bipedenv.controllers.kernels import add_clip
 from bipedenv.controllers.mapping import MAPPINGS
+from bipedenv.controllers.reference import default_params
 from bipedenv.envs.pushes import Push, PushGenerator, as_push
 from bipedenv.envs.reference import ACTION_MODES, Reference, phase_names
 from bipedenv.models import MAX_FRICTION, ROBOTS, TERRAIN_NAME, BipedModel, build_model
@@ -256,6 +257,11 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         self._terrain_x_max = real("terrain_x_max", terrain_x_max, low=MIN_TERRAIN_X_MAX,
                                    high=MAX_EXTENT)
         _choice("mapping", mapping, MAPPINGS)
+        params_type = type(default_params(self._robot))
+        if reference_params is not None and not isinstance(reference_params, params_type):
+            raise ArgumentTypeError(
+                f"reference_params must be None or a {params_type.__name__} (the {robot} "
+                f"controller's parameters), got {reference_params!r}")
         if isinstance(pushes, str | bytes | dict) or not isinstance(pushes, Sequence):
             raise ArgumentTypeError(
                 f"pushes must be a list of Push or dicts {{time, force, duration, body}}, got "
