@@ -145,6 +145,9 @@ def _preflight(policy: str, env_id: str, kwargs: dict[str, Any], max_steps: int 
         env = make_env(env_id, max_episode_steps=max_steps, **kwargs, **(render or {}))
     except (ValueError, TypeError, gym.error.Error) as err:
         raise ValueError(f"{option}: {_env_error(err)}") from None
+    except AttributeError as err:
+        # gymnasium.make reads render_mode as a string before the env can check it
+        raise ValueError(f"{option}: bad value ({err})") from None
     try:
         env.reset(seed=seed)
         load_policy(policy, env)
