@@ -200,7 +200,7 @@ class FastFiveLinkController(_FastMixin, FiveLinkController):
             p.swing_clearance, p.extend_angle, p.extend_lead, p.preload_max, p.preload_min,
             p.rest_ramp_time, float(p.friction is not None),
             0.0 if p.friction is None else p.friction, p.beta_margin, p.touch_threshold,
-            p.min_swing_time, p.trailing_timeout, self.gravity], dtype=np.float64)
+            p.min_swing_time, p.max_trailing_time, self.gravity], dtype=np.float64)
         assert self._p.size == K.P5_N
         self.reset()
 
@@ -278,7 +278,7 @@ class FastSevenLinkController(_FastMixin, SevenLinkController):
         self._fv = np.zeros(K.F7_N)
         self._p = np.array([
             p.k, p.k_d, p.rest_length, p.c, p.d, p.mu, p.k_a, p.ankle_damping, p.max_retraction,
-            p.retraction_window, p.trunk_angle, p.swing_ankle, p.push_off_ankle, p.c_sw, p.d_sw,
+            p.retraction_window, p.pitch_ref, p.swing_ankle, p.push_off_ankle, p.c_sw, p.d_sw,
             p.swing_length_damping, 0.0 if p.stance_preload is None else p.stance_preload,
             float(p.friction is not None), 0.0 if p.friction is None else p.friction,
             p.beta_margin, p.touch_threshold, self.gravity, self.fsm.legs[0].dt,

@@ -7,7 +7,7 @@ one of three modes:
              control of the GRF (``beta = eta + beta_tilde``, clipped to the feasible set);
 ``trailing`` double support (BTSLIP): the old stance leg keeps its spring (axial force only)
              after the other foot lands, until its force reaches zero, its foot lifts or
-             ``trailing_timeout`` passes (SPEC §5: an instant switch throws away the ~3 J still
+             ``max_trailing_time`` passes (SPEC §5: an instant switch throws away the ~3 J still
              stored in the leg and stalls the gait);
 ``swing``    VBLA touchdown angle, PD on the virtual leg angle, spring-damper on the leg length
              towards the retraction profile ``L_d``.
@@ -43,7 +43,7 @@ from .laws import (
     swing_angle_pd,
     vbla_touchdown_angle,
 )
-from .legs import VirtualLeg, actuator_of, hold_point_still, set_root_swing_rates
+from .legs import VirtualLeg, actuator_of, hold_point_still, leg_ik, set_root_swing_rates
 from .mapping import OperationalSpaceMapping, check_mapping
 
 __all__ = ["FiveLinkController", "FiveLinkParams", "set_initial_state"]
@@ -69,7 +69,7 @@ class FiveLinkParams:
       set alone lets a short stance leg ask for |F_t/F_r| = 1 and slip).
     * damping signs: the thesis's ``+k_d Ldot`` and ``+thetadot`` are made to damp.
 
-    Additions the thesis does not have: double support (``trailing_timeout``), the swing-rule
+    Additions the thesis does not have: double support (``max_trailing_time``), the swing-rule
     gap fix (``extend_lead``), the stance rest length engaged relative to the touchdown length
     (``preload_max``, ``preload_min``, ``rest_ramp_time``), the scuff reflex and touchdowns of
     an extended leg only (``scuff_fraction``, ``touchdown_extended_only``), swing clearance
@@ -99,10 +99,10 @@ class FiveLinkParams:
     touch_threshold: float = 2.0  # foot touch force that counts as contact, N
     debounce_steps: int = 3  # a contact change must persist this many control steps
     min_swing_time: float = 0.1  # no touchdown in the first part of a swing, s
-    trailing_timeout: float = 0.25  # longest double support, s
+    max_trailing_time: float = 0.25  # longest double support, s
 
     def __post_init__(self) -> None:
-        positive = ("k", "rest_length", "c_sw", "min_swing_time", "trailing_timeout")
+        positive = ("k", "rest_length", "c_sw", "min_swing_time", "max_trailing_time")
         if not (math.isfinite(self.swing_clearance) and self.swing_clearance >= 0):
             raise ValueError(f"swing_clearance must be >= 0, got {self.swing_clearance!r}")
         non_negative = ("k_d", "c", "d", "d_sw", "extend_lead", "preload_max", "preload_min",
@@ -345,7 +345,7 @@ class FiveLinkController:
             if leg.mode == "trailing":
                 rest = self._rest_now(leg, t)
                 force = p.k * (rest - leg.leg.length) - p.k_d * leg.leg.length_rate
-                if force <= 0.0 or not leg.contact or t - leg.since > p.trailing_timeout:
+                if force <= 0.0 or not leg.contact or t - leg.since > p.max_trailing_time:
                     self._begin_swing(leg, t)
         for leg in self.legs:
             if (leg.mode == "swing" and leg.contact and t - leg.since >= p.min_swing_time
@@ -463,7 +463,7 @@ def set_initial_state(model: mujoco.MjModel, data: mujoco.MjData, rng: np.random
     qpos[model.joint("rootz").qposadr[0]] = hip_z - float(body[2])
     qpos[model.joint("rooty").qposadr[0]] = pitch
     for side, psi, length in ((stance, psi_st, l_st), (swing, psi_sw, l_sw)):
-        hip, knee = _leg_ik(psi, length, femur, pitch)
+        hip, knee = leg_ik(psi, length, femur, pitch)
         qpos[model.joint(f"{side}_hip").qposadr[0]] = hip
         qpos[model.joint(f"{side}_knee").qposadr[0]] = knee
     set_root_swing_rates(model, data, swing, speed, vz, pitch_rate, swing_hip_rate,
@@ -479,13 +479,3 @@ def set_initial_state(model: mujoco.MjModel, data: mujoco.MjData, rng: np.random
 def _link_length(model: mujoco.MjModel, child_body: str) -> float:
     """Femur length = offset of the shin body from the femur (equal femur and shin)."""
     return float(np.linalg.norm(model.body(child_body).pos))
-
-
-def _leg_ik(psi: float, length: float, link: float, pitch: float) -> tuple[float, float]:
-    """Hip and knee angles placing the foot at ``length`` from the hip, ``psi`` from the
-    downward vertical (+: forward), for two equal links of ``link`` and trunk ``pitch``."""
-    ratio = min(1.0, length / (2.0 * link))
-    half_bend = math.acos(ratio)
-    knee = -2.0 * half_bend
-    femur_abs = psi + half_bend
-    return femur_abs - pitch, knee

@@ -26,7 +26,8 @@ import mujoco
 import numpy as np
 
 __all__ = [
-    "VirtualLeg", "actuator_of", "chain_dofs", "hold_point_still", "set_root_swing_rates",
+    "VirtualLeg", "actuator_of", "chain_dofs", "hold_point_still", "leg_ik",
+    "set_root_swing_rates",
 ]
 
 # Rows of a MuJoCo 3xnv translational Jacobian in the sagittal plane.
@@ -42,6 +43,17 @@ def chain_dofs(model: mujoco.MjModel, body_id: int) -> list[int]:
         dofs[:0] = range(start, start + int(model.body_dofnum[b]))
         b = int(model.body_parentid[b])
     return dofs
+
+
+def leg_ik(psi: float, length: float, link: float, pitch: float) -> tuple[float, float]:
+    """Hip and knee angles placing the leg end (the 5-link's foot, the 7-link's ankle) at
+    ``length`` from the hip, ``psi`` from the downward vertical (+: forward), for two equal
+    links of ``link`` and trunk ``pitch`` (both robots' start states)."""
+    ratio = min(1.0, length / (2.0 * link))
+    half_bend = math.acos(ratio)
+    knee = -2.0 * half_bend
+    femur_abs = psi + half_bend
+    return femur_abs - pitch, knee
 
 
 def set_root_swing_rates(model: mujoco.MjModel, data: mujoco.MjData, swing: str, speed: float,

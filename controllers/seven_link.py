@@ -51,7 +51,7 @@ from .laws import (
     swing_angle_pd,
     vbla_touchdown_angle,
 )
-from .legs import VirtualLeg, actuator_of, hold_point_still, set_root_swing_rates
+from .legs import VirtualLeg, actuator_of, hold_point_still, leg_ik, set_root_swing_rates
 from .mapping import OperationalSpaceMapping, check_mapping
 
 __all__ = [
@@ -95,7 +95,7 @@ class SevenLinkParams:
     ankle_damping: float = 1.5  # d_a = k_a / 10, Nm s/rad (thesis)
     max_retraction: float = 0.2  # Delta L_d as a fraction of L0 (thesis 0.2 L0)
     retraction_window: float = math.pi / 3  # Delta psi, rad (thesis)
-    trunk_angle: float = -math.pi / 40  # psi_tilde_d = phi_d, desired trunk pitch, rad (thesis)
+    pitch_ref: float = -math.pi / 40  # psi_tilde_d = phi_d, desired trunk pitch, rad (thesis)
     swing_ankle: float = math.pi / 6  # q_a^sw, rad (thesis)
     push_off_ankle: float = -math.pi / 9  # q_a^p, rad (thesis)
     c_sw: float = 100.0  # swing angle gain, Nm/rad (thesis 10, the FDC's c)
@@ -119,7 +119,7 @@ class SevenLinkParams:
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
-        for name in ("trunk_angle", "swing_ankle", "push_off_ankle"):
+        for name in ("pitch_ref", "swing_ankle", "push_off_ankle"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and abs(value) < HALF_PI):
                 raise ValueError(f"{name} must be a number in (-pi/2, pi/2) rad, got {value!r}")
@@ -314,7 +314,7 @@ class SevenLinkController:
             (f0, f1),
         )
         alpha_d = vbla_touchdown_angle(vx, vz, p.mu, p.rest_length, self.gravity)
-        beta_tilde = force_direction(pitch - p.trunk_angle, pitch_rate, p.c, p.d)
+        beta_tilde = force_direction(pitch - p.pitch_ref, pitch_rate, p.c, p.d)
         k_a = p.k_a
         d_a = p.ankle_damping
         for leg, lfsm in zip(self.legs, fsm.legs, strict=True):
@@ -389,7 +389,7 @@ class SevenLinkController:
         (SPEC §6: the other reading does not walk), ``psi_tilde = psi + psi_tilde_d``.
         """
         p = self.params
-        psi_tilde = (HALF_PI - alpha) + p.trunk_angle
+        psi_tilde = (HALF_PI - alpha) + p.pitch_ref
         dl = p.max_retraction * p.rest_length
         target = retraction_seven_link(psi_tilde, p.rest_length, dl, p.retraction_window)
         half_window = 0.5 * p.retraction_window
@@ -505,7 +505,7 @@ def set_initial_state(model: mujoco.MjModel, data: mujoco.MjData,
     qpos[qadr["rootx"]] = 0.0
     qpos[qadr["rooty"]] = pitch
     for side, psi, length in ((stance, psi_st, l_st), (swing, psi_sw, l_sw)):
-        hip, knee = _leg_ik(psi, length, link, pitch)
+        hip, knee = leg_ik(psi, length, link, pitch)
         qpos[qadr[f"{side}_hip"]] = hip
         qpos[qadr[f"{side}_knee"]] = knee
     # Stance foot flat (foot angle pitch + hip + knee + ankle = 0); swing ankle at q_a^sw.
@@ -530,13 +530,3 @@ def set_initial_state(model: mujoco.MjModel, data: mujoco.MjData,
     qvel[ankle_dof] = -(pitch_rate + qvel[leg_dofs[0]] + qvel[leg_dofs[1]])
     mujoco.mj_forward(model, data)
     return stance
-
-
-def _leg_ik(psi: float, length: float, link: float, pitch: float) -> tuple[float, float]:
-    """Hip and knee angles placing the ankle at ``length`` from the hip, ``psi`` from the
-    downward vertical (+: forward), for two equal links of ``link`` and trunk ``pitch``."""
-    ratio = min(1.0, length / (2.0 * link))
-    half_bend = math.acos(ratio)
-    knee = -2.0 * half_bend
-    femur_abs = psi + half_bend
-    return femur_abs - pitch, knee

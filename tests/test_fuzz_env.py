@@ -179,7 +179,8 @@ def _fuzz_env(env_id: str, kwargs: dict[str, Any], seed: int, data: st.DataObjec
     try:
         env = BTSLIPWalkerEnv(**full)
     except (ValueError, TypeError) as err:
-        assert _named(str(err), kwargs), f"{type(err).__name__}: {err} (kwargs {kwargs})"
+        # It may name an id's preset argument that a given one conflicts with.
+        assert _named(str(err), full), f"{type(err).__name__}: {err} (kwargs {kwargs})"
         return
     try:
         obs, info = env.reset(seed=seed)
