@@ -84,8 +84,10 @@ DEFAULT_VEC_ENV = "batched"
 # test episodes of docs/results.md start at 2 000 000.
 EVAL_SEED = 1_000_000
 TEST_SEED = 2_000_000
-# One validation evaluation of 10 episodes x <= 1000 steps costs ~10 s here (single env plus a
-# per-step predict, ~1-1.5 ms a step); every 100k steps that is < 10 % of a run's wall time.
+# One validation evaluation (10 episodes x <= 1000 steps, one env, a predict per step) runs at
+# ~0.75 x the env's own step rate (measured: 10 000 steps in 38-55 s on the loaded 2-core
+# machine, env alone 346 steps/s); every 100k training steps that is ~10 % of a run's wall
+# time (--eval-freq 200000 halves it).
 EVAL_FREQ = 100_000
 EVAL_EPISODES = 10
 EVAL_MAX_STEPS = 1000
