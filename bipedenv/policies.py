@@ -55,7 +55,7 @@ class ReferencePolicy:
                 f"observation has shape {obs.shape}, expected {single} or (1, *{single}): "
                 "the reference policy drives its one env"
             )
-        if self.env.action_mode == "residual":
+        if self.env.action_mode != "torque":  # a zero residual / command is the reference
             action = np.zeros(self.env.action_space.shape, dtype=np.float32)
         else:
             action = np.clip(self.env.normalized_reference(), -1.0, 1.0).astype(np.float32)

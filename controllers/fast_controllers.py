@@ -28,7 +28,14 @@ from .laws import ControllerState
 from .legs import VirtualLeg, chain_dofs
 from .seven_link import SevenLinkController, SevenLinkParams
 
-__all__ = ["FastFiveLinkController", "FastSevenLinkController"]
+__all__ = ["COMMANDS", "FastFiveLinkController", "FastSevenLinkController"]
+
+# The reference's commands (the planner-level settings a "command"-mode action offsets), one
+# name per setting shared by both robots: the VBLA touchdown gain mu (foot placement), the
+# trunk-pitch target of force-direction control, the stance leg's stiffness and rest length,
+# the minimum swing time (step timing). Each robot class maps them to its kernel parameters.
+COMMANDS: tuple[str, ...] = ("touchdown_mu", "pitch_target", "stiffness", "rest_length",
+                             "min_swing_time")
 
 _FIVE_LINK_MODES = ("swing", "stance", "trailing")  # kernels.MODE_* order
 _PHASES = (Phase.SWING, Phase.LIFT_OFF, Phase.LOADING, Phase.STANCE, Phase.PUSH_OFF,
@@ -131,6 +138,19 @@ class _FastMixin(ABC):
         iv[K.I5_HIP_SITE] = hip_site
         return iv
 
+    _command_slots: tuple[int, ...]  # kernel parameter index of each of COMMANDS
+
+    @property
+    def command_slots(self) -> np.ndarray:
+        """Index into :attr:`kernel_params` of each of :data:`COMMANDS`."""
+        return np.array(self._command_slots, dtype=np.int64)
+
+    @property
+    def kernel_params(self) -> np.ndarray:
+        """The kernel's float parameter array (read at every step: writing an entry changes
+        the law from the next step on)."""
+        return self._p  # type: ignore[attr-defined]
+
     def __call__(self, model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
         if data is not self._data:
             self._bind(data)
@@ -174,6 +194,7 @@ class FastFiveLinkController(_FastMixin, FiveLinkController):
     """:class:`~controllers.five_link.FiveLinkController` ("jt" mapping) as one numba kernel."""
 
     _step = staticmethod(K.five_link_step)
+    _command_slots = (K.P5_MU, K.P5_PITCH_REF, K.P5_K, K.P5_L0, K.P5_MIN_SWING)
 
     def __init__(self, model: mujoco.MjModel, params: FiveLinkParams | None = None,
                  mapping: str = "jt") -> None:
@@ -247,6 +268,7 @@ class FastSevenLinkController(_FastMixin, SevenLinkController):
     as one numba kernel."""
 
     _step = staticmethod(K.seven_link_step)
+    _command_slots = (K.P7_MU, K.P7_TRUNK_ANGLE, K.P7_K, K.P7_L0, K.P7_MIN_SWING)
 
     def __init__(self, model: mujoco.MjModel, params: SevenLinkParams | None = None,
                  mapping: str = "jt") -> None:

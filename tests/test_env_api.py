@@ -16,15 +16,18 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import bipedenv
 from bipedenv.envs import BTSLIPWalkerEnv
+from bipedenv.envs.reference import ACTION_MODES
 
 IDS = tuple(bipedenv.ENV_IDS)
-MODES = ("torque", "residual")
+MODES = ACTION_MODES
 
 
 def test_import_registers_every_id_with_a_time_limit() -> None:
     for env_id in IDS:
         spec = gym.spec(env_id)
-        assert spec.max_episode_steps == bipedenv.MAX_EPISODE_STEPS
+        assert spec.max_episode_steps == bipedenv.EPISODE_STEPS[env_id]
+        assert spec.max_episode_steps == (1000 if env_id.endswith("Push-v0")
+                                          else bipedenv.MAX_EPISODE_STEPS)
         assert spec.namespace is None
     for wanted in ("BTSLIPWalker-v0", "BTSLIPWalker5Link-v0", "BTSLIPWalker7Link-v0",
                    "BTSLIPWalkerRough-v0"):
@@ -91,7 +94,7 @@ def _documented_names(robot: str, mode: str, scan: int, with_x: bool,
     env.close()
     present = {"always": True, robot: True, mode: True, "terrain_scan_points": scan > 0,
                "exclude_x_position=False": with_x, "reference_in_loop": in_loop}
-    known = {*present, "seven_link", "five_link", "torque", "residual"}
+    known = {*present, "seven_link", "five_link", *ACTION_MODES}
     names: list[str] = []
     run: list[str] = []
     run_kind = ""
@@ -103,9 +106,10 @@ def _documented_names(robot: str, mode: str, scan: int, with_x: bool,
     for row in rows[2:]:
         name, _, unit, when = (c.strip() for c in row.strip("|").split("|"))
         assert unit, f"row {name} has no unit"
-        conditions = [c.strip() for c in when.split(",")]
-        assert set(conditions) <= known, when
-        if not all(present.get(c, False) for c in conditions):
+        # "a or b": either alternative; each alternative a comma-separated list (all of it)
+        alternatives = [[c.strip() for c in alt.split(",")] for alt in when.split(" or ")]
+        assert all(set(alt) <= known for alt in alternatives), when
+        if not any(all(present.get(c, False) for c in alt) for alt in alternatives):
             continue
         kind = "contact" if name.endswith("_contact") else "phase"
         if not name.startswith("{side}") or kind != run_kind:
@@ -125,7 +129,8 @@ def _documented_names(robot: str, mode: str, scan: int, with_x: bool,
 
 @pytest.mark.parametrize("robot", ["seven_link", "five_link"])
 @pytest.mark.parametrize(("mode", "in_loop"),
-                         [("torque", None), ("torque", True), ("residual", None)])
+                         [("torque", None), ("torque", True), ("residual", None),
+                          ("command", None)])
 @pytest.mark.parametrize(("scan", "with_x"), [(0, False), (3, True)])
 def test_observation_table_in_the_docstring_matches_the_code(
     robot: str, mode: str, in_loop: bool | None, scan: int, with_x: bool
@@ -135,7 +140,7 @@ def test_observation_table_in_the_docstring_matches_the_code(
     obs, _ = env.reset(seed=0)
     # The documented default: the reference is in the loop in residual mode only.
     expected = _documented_names(robot, mode, scan, with_x,
-                                 in_loop=mode == "residual" if in_loop is None else in_loop)
+                                 in_loop=mode != "torque" if in_loop is None else in_loop)
     assert list(env.unwrapped.observation_names) == expected
     assert obs.shape == env.observation_space.shape == (len(expected),)
     env.close()
@@ -163,28 +168,34 @@ def test_observation_reads_the_named_quantities() -> None:
 @pytest.mark.parametrize("mode", MODES)
 def test_reward_is_the_exact_sum_of_its_terms(mode: str) -> None:
     env = gym.make("BTSLIPWalker5Link-v0", action_mode=mode, target_speed=0.8,
-                   ctrl_cost_weight=0.3, residual_cost_weight=0.2)
+                   ctrl_cost_weight=0.3, residual_cost_weight=0.2, fall_penalty=7.0,
+                   action_rate_cost_weight=0.05)
     _, info = env.reset(seed=1)
     base = env.unwrapped
     limit = base.model.actuator_ctrlrange[:, 1]
     env.action_space.seed(0)
+    previous = np.zeros(env.action_space.shape)
     for _ in range(30):
         x_before = info["x_position"]
         action = env.action_space.sample()
         _, reward, terminated, truncated, info = env.step(action)
         terms = [info[k] for k in ("reward_forward", "reward_alive", "reward_ctrl",
-                                   "reward_residual")]
-        assert reward == terms[0] + terms[1] + terms[2] + terms[3]
+                                   "reward_residual", "reward_fall", "reward_action_rate")]
+        assert reward == terms[0] + terms[1] + terms[2] + terms[3] + (terms[4] + terms[5])
+        assert info["reward_fall"] == (-7.0 if terminated else 0.0)
+        assert info["reward_action_rate"] == pytest.approx(
+            -0.05 * np.mean(np.square(action - previous, dtype=np.float64)), rel=1e-6)
+        previous = action
         # each term from its documented formula, recomputed from the step's own numbers
         speed = (info["x_position"] - x_before) / base.dt
         assert info["reward_forward"] == pytest.approx(math.exp(-((speed - 0.8) / 0.25) ** 2),
                                                        rel=1e-9)
         assert info["reward_alive"] == (0.0 if terminated else 1.0)
-        torques = base._applied if mode == "residual" else action * limit
+        torques = action * limit if mode == "torque" else base._applied
         assert info["reward_ctrl"] == pytest.approx(-0.3 * np.mean((torques / limit) ** 2),
                                                     rel=1e-9)
         residual = -0.2 * np.mean(np.square(action, dtype=np.float64))
-        assert info["reward_residual"] == pytest.approx(residual if mode == "residual" else 0.0,
+        assert info["reward_residual"] == pytest.approx(residual if mode != "torque" else 0.0,
                                                         rel=1e-6)
         if terminated or truncated:
             break

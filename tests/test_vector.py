@@ -100,7 +100,7 @@ def test_make_vec_defaults_to_the_native_env_for_every_id() -> None:
     for env_id in bipedenv.ENV_IDS:
         venv = gym.make_vec(env_id, num_envs=2)
         assert isinstance(venv, BipedVectorEnv)
-        assert venv.max_episode_steps == bipedenv.MAX_EPISODE_STEPS
+        assert venv.max_episode_steps == bipedenv.EPISODE_STEPS[env_id]
         assert venv.metadata["autoreset_mode"] is AutoresetMode.NEXT_STEP
         assert venv.observation_space.shape == (2, *venv.single_observation_space.shape)
         venv.close()

@@ -23,11 +23,12 @@ from gymnasium import spaces, utils
 from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
 
 from bipedenv import rewards
+from bipedenv.controllers.fast_controllers import COMMANDS
 from bipedenv.controllers.kernels import add_clip
 from bipedenv.controllers.mapping import MAPPINGS
 from bipedenv.controllers.reference import default_params
 from bipedenv.envs.pushes import Push, PushGenerator, as_push
-from bipedenv.envs.reference import ACTION_MODES, Reference, phase_names
+from bipedenv.envs.reference import ACTION_MODES, REFERENCE_MODES, Reference, phase_names
 from bipedenv.models import MAX_FRICTION, ROBOTS, TERRAIN_NAME, BipedModel, build_model
 from bipedenv.physics import BipedPhysics
 from bipedenv.randomize import Randomization, nominal_params, randomize, sample
@@ -36,7 +37,7 @@ from bipedenv.steploop import StepLoop
 from bipedenv.terrain import MAX_EXTENT, HeightfieldGrid, Terrain, make_terrain
 from bipedenv.validation import ArgumentTypeError, choice, flag, integer, pair, real
 
-__all__ = ["BipedEnv", "INITIAL_STATES"]
+__all__ = ["BipedEnv", "INITIAL_STATES", "command_bounds"]
 
 INITIAL_STATES: tuple[str, ...] = ("gait", "standing")
 _NO_PUSH_BODY = np.zeros(0, dtype=np.int64)
@@ -113,6 +114,13 @@ if mujoco.get_mju_user_warning() is None:
     mujoco.set_mju_user_warning(_on_mujoco_warning)
 
 
+def command_bounds(nominal: np.ndarray) -> np.ndarray:
+    """The offset of each of :data:`COMMANDS` at action +-1, from the nominal values: the VBLA
+    gain +-0.15 (0.6 -> 0.45..0.75), the pitch target +-0.1 rad, the stiffness +-25 % and the
+    rest length +-5 % of nominal, the minimum swing time +-0.05 s (0.1 -> 0.05..0.15 s)."""
+    return np.array([0.15, 0.1, 0.25 * nominal[2], 0.05 * nominal[3], 0.05])
+
+
 def _choice(name: str, value: Any, choices: Sequence[Any]) -> Any:
     return choice(name, value, choices)
 
@@ -172,6 +180,11 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         push_duration: float = 0.2,
         push_body: str = "trunk",
         push_start: float = 1.0,
+        push_impulse_range: tuple[float, float] | None = None,
+        push_end: float | None = None,
+        push_direction: str = "sagittal",
+        fall_penalty: float = 0.0,
+        action_rate_cost_weight: float = 0.0,
         terrain_scan_points: int = 0,
         terrain_scan_spacing: float = 0.1,
         exclude_x_position: bool = True,
@@ -212,10 +225,11 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
             # Torque mode is raw torques, like Gymnasium's MuJoCo envs: by default it pays
             # nothing for a controller whose torques it does not apply, and its physics step
             # is one mj_step call (benchmarks/throughput.py measures both settings).
-            reference_in_loop = self._action_mode == "residual"
-        if not reference_in_loop and self._action_mode == "residual":
+            reference_in_loop = self._action_mode in REFERENCE_MODES
+        if not reference_in_loop and self._action_mode in REFERENCE_MODES:
             raise ValueError("reference_in_loop=False is only valid with action_mode='torque': "
-                             "the residual is added to the reference controller's torques")
+                             f"in {self._action_mode!r} mode the reference controller's torques "
+                             "are the ones applied")
         self._reference_in_loop = bool(reference_in_loop)
         # Every number is a finite real within its bounds, every flag a bool (one rule,
         # bipedenv.validation), checked here before anything is built.
@@ -233,6 +247,9 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
                                       high=MAX_WEIGHT)
         self._residual_cost_weight = real("residual_cost_weight", residual_cost_weight,
                                           low=0.0, high=MAX_WEIGHT)
+        self._fall_penalty = real("fall_penalty", fall_penalty, low=0.0, high=MAX_WEIGHT)
+        self._action_rate_cost_weight = real("action_rate_cost_weight",
+                                             action_rate_cost_weight, low=0.0, high=MAX_WEIGHT)
         self._target_speed = real("target_speed", target_speed, low=-_MAX_SPEED,
                                   high=_MAX_SPEED, none=True)
         self._speed_tolerance = real("speed_tolerance", speed_tolerance,
@@ -268,7 +285,7 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
                 f"{pushes!r}")
         self._pushes = PushGenerator(
             [as_push(p) for p in pushes], push_rate, push_magnitude_range,
-            push_duration, push_body, push_start,
+            push_duration, push_body, push_start, push_impulse_range, push_end, push_direction,
         )
 
         MujocoEnv.__init__(
@@ -325,9 +342,18 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         # implementation (or absent); the Python loop otherwise (e.g. the OSC mapping).
         fast = not self._reference_in_loop or self._reference.controller.implementation == "fast"
         self._step_loop = (StepLoop(robot, self._reference_in_loop,
-                                    self._action_mode == "residual")
+                                    self._action_mode in REFERENCE_MODES)
                            if STEP_LOOP_AVAILABLE and fast else None)
+        if self._action_mode == "command":
+            if self._step_loop is None:
+                raise ValueError("action_mode='command' offsets the compiled reference's "
+                                 f"commands: it needs mapping='jt' (got mapping={mapping!r})")
+            impl = self._reference.controller.impl
+            self._command_slots = impl.command_slots
+            self._command_nominal = impl.kernel_params[self._command_slots].copy()
+            self._command_bounds = command_bounds(self._command_nominal)
         self._zero_offset = np.zeros(model.nu)
+        self._last_action = np.zeros(self.action_space.shape)  # for the action-rate cost
         push_bodies = sorted(self._push_body_ids)
         self._push_column = {b: i for i, b in enumerate(push_bodies)}
         self._push_body_array = np.array([self._push_body_ids[b] for b in push_bodies],
@@ -350,8 +376,8 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         return model, mujoco.MjData(model)
 
     def _set_action_space(self) -> spaces.Box:
-        nu = self.model.nu
-        self.action_space = spaces.Box(-1.0, 1.0, shape=(nu,), dtype=np.float32)
+        n = len(COMMANDS) if self._action_mode == "command" else self.model.nu
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(n,), dtype=np.float32)
         return self.action_space
 
     def _observation_layout(self) -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:
@@ -376,7 +402,7 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         if self._reference_in_loop:
             rows += [(f"{s}_phase_{p}", 0.0, 1.0)
                      for s in info.sides for p in self._phase_names]
-        if self._action_mode == "residual":
+        if self._action_mode in REFERENCE_MODES:
             rows += [(f"{a}_reference_torque", -1.0, 1.0) for a in info.actuated_joints]
         rows += [(f"terrain_ahead_{i}", -_MAX_TERRAIN, _MAX_TERRAIN)
                  for i in range(self._scan_offsets.size)]
@@ -446,6 +472,10 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         self._trunk_height = self.physics.trunk_height()
         self._pushes.reset(rng)
         self._push_force[:] = 0.0
+        self._last_action[:] = 0.0
+        if self._action_mode == "command":  # a new episode starts on the nominal commands
+            params = self._reference.controller.impl.kernel_params
+            params[self._command_slots] = self._command_nominal
         if self._reference_in_loop:
             self._reference_ctrl[:] = self._reference.reset(model, data)
         self._warnings0 = self._warning_count()
@@ -479,7 +509,8 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
             forward = x_velocity
         else:
             forward = rewards.speed_tracking(x_velocity, self._target_speed, self._speed_tolerance)
-        residual = rewards.quadratic_cost(act) if self._action_mode == "residual" else 0.0
+        residual = (rewards.quadratic_cost(act) if self._action_mode in REFERENCE_MODES
+                    else 0.0)
         terms = {
             "reward_forward": self._forward_reward_weight * forward,
             "reward_alive": self._healthy_reward * rewards.alive(not terminated),
@@ -488,6 +519,12 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         }
         reward = terms["reward_forward"] + terms["reward_alive"] + terms["reward_ctrl"]
         reward += terms["reward_residual"]
+        # The push-recovery terms: zero weights (the default) leave the reward as it was.
+        terms["reward_fall"] = -self._fall_penalty if terminated else 0.0
+        terms["reward_action_rate"] = -self._action_rate_cost_weight * rewards.quadratic_cost(
+            act - self._last_action)
+        reward += terms["reward_fall"] + terms["reward_action_rate"]
+        self._last_action[:] = act
         obs = self._get_obs()
         info = {**self._info(fall, unstable, x_velocity, terrain_end,
                              _MUJOCO_WARNINGS.n - warnings_before), **terms}
@@ -529,6 +566,7 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
             "push_force": self._push_force,
             "warnings0": self._warnings0,
             "residual_scale": self._residual_scale,  # a training ramp may change it
+            "last_action": self._last_action,
             "closed": self._closed,
         }
         return state
@@ -556,6 +594,7 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         self._push_force[:] = episode["push_force"]
         self._warnings0 = episode["warnings0"]
         self._residual_scale = episode["residual_scale"]
+        self._last_action[:] = episode["last_action"]
         self._closed = episode["closed"]
 
     def _check_action(self, action: Any) -> np.ndarray:
@@ -584,7 +623,7 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         """``frame_skip`` physics steps; returns the mean squared normalised torque and whether
         the physics went unstable."""
         model, data = self.model, self.data
-        residual = self._action_mode == "residual"
+        residual = self._action_mode in REFERENCE_MODES  # the reference's torques are applied
         lo, hi = self._ctrl_low, self._ctrl_high
         pushes = self._pushes.enabled
         t0 = float(data.time)
@@ -597,6 +636,12 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
             if not self._reference_in_loop and not pushes:
                 mujoco.mj_step(model, data, nstep=self.frame_skip)  # one C call for all steps
                 return cost, self._unstable(t0)
+        elif self._action_mode == "command":
+            # The commands hold for the policy step; the torques are the reference's (plus a
+            # zero residual: clip(reference + 0) is the reference, bit for bit).
+            params = self._reference.controller.impl.kernel_params
+            params[self._command_slots] = self._command_nominal + self._command_bounds * act
+            offset = self._zero_offset
         else:
             offset = self._residual_scale * act * self._ctrl_scale
         applied = self._applied  # residual mode: the torques of each physics step, for the cost
@@ -728,7 +773,7 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
             n = len(self._phase_names) * len(self.biped.info.sides)
             buf[i: i + n] = self._phase_one_hot()
             i += n
-        if self._action_mode == "residual":
+        if self._action_mode in REFERENCE_MODES:
             buf[i: i + self.model.nu] = self.normalized_reference()
             i += self.model.nu
         if self._scan_offsets.size:

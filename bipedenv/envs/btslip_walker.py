@@ -28,7 +28,8 @@ class BTSLIPWalkerEnv(BipedEnv):
 
     ## Action Space
     ``Box(-1, 1, (nu,), float32)``, one entry per motor in the order left hip, left knee(, left
-    ankle), right hip, right knee(, right ankle); ``nu`` = 6 (7-link) or 4 (5-link). Finite
+    ankle), right hip, right knee(, right ankle); ``nu`` = 6 (7-link) or 4 (5-link); in
+    command mode ``Box(-1, 1, (5,), float32)``, one entry per command (below). Finite
     out-of-range actions are clipped to [-1, 1]; an action with NaN or inf, of the wrong
     shape, or not of real numbers (complex, bool, text) raises ``ValueError``. An action is
     held over the ``frame_skip`` physics steps.
@@ -37,6 +38,15 @@ class BTSLIPWalkerEnv(BipedEnv):
     - ``action_mode="residual"`` (default): torque = clip(reference torque + ``residual_scale`` x
       action x torque limit, torque limits), with the reference recomputed at every physics step.
       A zero action reproduces the reference controller exactly.
+    - ``action_mode="command"``: offsets on the reference controller's commands, held for the
+      policy step; the applied torques are the reference's. In order
+      (:data:`bipedenv.controllers.fast_controllers.COMMANDS`; offset at action +-1,
+      :func:`bipedenv.envs.base.command_bounds`): ``touchdown_mu`` the VBLA gain (foot
+      placement, +-0.15 around 0.6), ``pitch_target`` the trunk-pitch target of force-direction
+      control (+-0.1 rad), ``stiffness`` of the stance leg (+-25 %), its ``rest_length``
+      (+-5 %), ``min_swing_time`` the shortest swing before touchdown (+-0.05 s around 0.1 s).
+      A zero action reproduces the reference controller exactly; each episode starts on the
+      nominal commands. Needs ``mapping="jt"`` (the compiled reference).
 
     ## Observation Space
     ``Box(float32)``, bounded: each entry is clipped to its bounds (far outside a walk: heights
@@ -67,7 +77,7 @@ class BTSLIPWalkerEnv(BipedEnv):
     | {side}_phase_push_off | FSM phase: ankle push-off | - | seven_link, reference_in_loop |
     | {side}_phase_trailing | FSM phase: trailing, double support | - | reference_in_loop |
     | {side}_phase_lift_off | FSM phase: swing law, foot down | - | seven_link, reference_in_loop |
-    | {joint}_reference_torque | reference controller torque / torque limit | - | residual |
+    | {joint}_reference_torque | reference torque / torque limit | - | residual or command |
     | terrain_ahead_{i} | terrain (i+1) x spacing ahead, minus under hip | m | terrain_scan_points |
 
     ``reference_in_loop``: the reference controller runs in the loop (residual mode, or torque
@@ -78,8 +88,8 @@ class BTSLIPWalkerEnv(BipedEnv):
     by default so a policy cannot key on where it is.
 
     ## Rewards
-    ``reward = reward_forward + reward_alive + reward_ctrl + reward_residual``, every term in
-    ``info`` (terms from :mod:`bipedenv.rewards`):
+    ``reward = reward_forward + reward_alive + reward_ctrl + reward_residual + reward_fall +
+    reward_action_rate``, every term in ``info`` (terms from :mod:`bipedenv.rewards`):
 
     - ``reward_forward``: ``forward_reward_weight`` x the hip's mean forward speed over the step
       (m/s); with ``target_speed`` set, ``forward_reward_weight x exp(-((v - target_speed) /
@@ -88,8 +98,12 @@ class BTSLIPWalkerEnv(BipedEnv):
       of a fall).
     - ``reward_ctrl``: ``-ctrl_cost_weight`` x the mean over motors and physics steps of
       (applied torque / limit)^2.
-    - ``reward_residual``: ``-residual_cost_weight`` x mean(action^2) in residual mode, 0 in
-      torque mode.
+    - ``reward_residual``: ``-residual_cost_weight`` x mean(action^2) in residual and command
+      mode, 0 in torque mode.
+    - ``reward_fall``: ``-fall_penalty`` on the step that ends the episode in a fall (or a
+      blow-up), else 0.
+    - ``reward_action_rate``: ``-action_rate_cost_weight`` x mean((action - previous action)^2)
+      (the previous action is 0 after a reset).
 
     ## Starting State
     ``initial_state="gait"`` (default): mid-stride on the reference controller's nominal gait
@@ -129,13 +143,14 @@ class BTSLIPWalkerEnv(BipedEnv):
     ``gymnasium.make("BTSLIPWalker-v0", **kwargs)`` with (defaults in brackets):
 
     - ``robot`` ["seven_link"]: ``"seven_link"`` or ``"five_link"``.
-    - ``action_mode`` ["residual"]: ``"torque"`` or ``"residual"``.
+    - ``action_mode`` ["residual"]: ``"torque"``, ``"residual"`` or ``"command"``.
     - ``terrain`` ["flat"]: ``"flat"``, ``"thesis"``, ``"rough"``, ``"steps"``, ``"slope"`` or a
       :class:`bipedenv.terrain.Terrain`; ``terrain_kwargs`` [None]: the named terrain's fields.
     - ``frame_skip`` [10]; ``render_mode`` [None]: ``"human"``, ``"rgb_array"``,
       ``"depth_array"``; ``width``, ``height`` [480]; ``camera_name`` ["track"]: follows the trunk.
     - ``forward_reward_weight`` [1.0], ``target_speed`` [None], ``speed_tolerance`` [0.25],
-      ``healthy_reward`` [1.0], ``ctrl_cost_weight`` [0.1], ``residual_cost_weight`` [0.1].
+      ``healthy_reward`` [1.0], ``ctrl_cost_weight`` [0.1], ``residual_cost_weight`` [0.1],
+      ``fall_penalty`` [0.0], ``action_rate_cost_weight`` [0.0].
     - ``residual_scale`` [0.2]: residual range as a fraction of each torque limit.
     - ``healthy_height_range`` [None: 0.5-1.5 x leg length], ``healthy_pitch_range`` [(-1, 1)].
     - ``initial_state`` ["gait"], ``reset_noise_scale`` [0.005].
@@ -144,7 +159,11 @@ class BTSLIPWalkerEnv(BipedEnv):
     - ``pushes`` [()]: :class:`bipedenv.envs.pushes.Push` items or dicts
       ``{"time", "force": (fx, fz), "duration", "body"}``; ``push_rate`` [0: off] random pushes
       per second after ``push_start`` [1.0] s, magnitude ``push_magnitude_range`` [(50, 150)] N
-      in a random sagittal direction, ``push_duration`` [0.2] s, on ``push_body`` ["trunk"].
+      in a random sagittal direction, ``push_duration`` [0.2] s, on ``push_body`` ["trunk"];
+      ``push_impulse_range`` [None] (N s): size random pushes by impulse instead (force =
+      impulse / duration); ``push_end`` [None] s: no random push starts after it;
+      ``push_direction`` ["sagittal"]: ``"sagittal"`` (uniform angle), ``"horizontal"``
+      (forward or backward), ``"forward"``, ``"backward"``.
     - ``terrain_scan_points`` [0], ``terrain_scan_spacing`` [0.1] m; ``exclude_x_position``
       [True].
     - ``terrain_x_max`` [38.0] m: where the ground ends (2 to 2000 m; the 5 mm heightfield
@@ -167,5 +186,9 @@ class BTSLIPWalkerEnv(BipedEnv):
     ``ValueError``), a bad value ``ValueError``, each naming the argument.
 
     ## Version History
-    - v0: first version.
+    - v0: first version. Since: ``action_mode="command"``; impulse-sized, time-bounded and
+      horizontal random pushes; the ``reward_fall`` and ``reward_action_rate`` terms (zero
+      by default); the push-recovery ids ``BTSLIPWalkerPush-v0`` and
+      ``BTSLIPWalker5LinkPush-v0`` (``docs/envs.md``). Defaults and default trajectories are
+      unchanged.
     """

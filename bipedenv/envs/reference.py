@@ -17,9 +17,13 @@ from bipedenv.controllers.fsm import Phase
 from bipedenv.controllers.reference import ReferenceController, set_initial_state
 from bipedenv.models import BipedModel
 
-__all__ = ["ACTION_MODES", "PHASES", "Reference", "phase_names"]
+__all__ = ["ACTION_MODES", "PHASES", "REFERENCE_MODES", "Reference", "phase_names"]
 
-ACTION_MODES: tuple[str, ...] = ("torque", "residual")
+# torque: raw torques; residual: an offset on the reference's torques; command: offsets on the
+# reference's commands (bipedenv.controllers.fast_controllers.COMMANDS), its torques applied.
+ACTION_MODES: tuple[str, ...] = ("torque", "residual", "command")
+# The modes whose applied torques are the reference's (plus the residual): it runs in the loop.
+REFERENCE_MODES: tuple[str, ...] = ("residual", "command")
 # Leg modes of each robot's controller, in gait-cycle order (the one-hot order in observations).
 PHASES: dict[str, tuple[str, ...]] = {
     "five_link": ("swing", "stance", "trailing"),
