@@ -57,6 +57,7 @@ if not os.environ.get("DISPLAY"):
 
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
+from bipedenv.controllers.pushes import Push  # noqa: E402
 from bipedenv.controllers.reference import (  # noqa: E402
     IMPLEMENTATIONS,
     MAPPINGS,
@@ -85,36 +86,16 @@ _PEAK_SEPARATION = 0.3  # share of the stance duration
 _SMOOTH_S = 0.015
 
 
-@dataclass(frozen=True)
-class Push:
-    """An external force ``(force_x, force_z)`` N for ``duration`` s.
-
-    ``target``: "trunk" (at the trunk's CoM) or "stance_foot" (at the stance leg end).
-    Starts at ``time`` s, or, with ``phase`` set, at ``phase`` of a step period after the first
-    touchdown past ``after`` s.
-    """
-
-    force_x: float
-    force_z: float
-    duration: float
-    time: float | None = None
-    phase: float | None = None
-    after: float = 3.0
-    target: str = "trunk"
-
-    def __post_init__(self) -> None:
-        if self.target not in ("trunk", "stance_foot"):
-            raise ValueError(
-                f"unknown push target {self.target!r}; valid: ['trunk', 'stance_foot']")
-        if (self.time is None) == (self.phase is None):
-            raise ValueError("give exactly one of time and phase")
-        if not self.duration > 0:
-            raise ValueError(f"duration must be > 0, got {self.duration!r}")
+# The reference benchmark's pushes (bipedenv.controllers.pushes.Push, the env's and the
+# template's class): body "trunk" (at the trunk's CoM) or "stance_foot" (at the stance leg end);
+# with phase set, a push starts at that phase of a step period after the first touchdown at or
+# after its time.
+PUSH_TARGETS: tuple[str, ...] = ("trunk", "stance_foot")
 
 
 THESIS_PUSHES: tuple[Push, ...] = (
-    Push(5.0, 10.0, 0.3, time=5.0, target="stance_foot"),
-    Push(5.0, 10.0, 0.3, time=10.0, target="stance_foot"),
+    Push(5.0, (5.0, 10.0), 0.3, body="stance_foot"),
+    Push(10.0, (5.0, 10.0), 0.3, body="stance_foot"),
 )
 
 
@@ -209,6 +190,11 @@ def run_episode(robot: str, terrain: Terrain, controller_factory: ControllerFact
     """
     if not seconds > 0:
         raise ValueError(f"seconds must be > 0, got {seconds!r}")
+    for p in push:
+        if p.body not in PUSH_TARGETS:
+            raise ValueError(f"unknown push target {p.body!r}; valid: {list(PUSH_TARGETS)}")
+        if p.offset != 0.0:
+            raise ValueError(f"a push here acts at its target's point: offset must be 0, got {p!r}")
     info = robot_info(robot)
     biped = build_model(robot, terrain)
     model = biped.model
@@ -241,7 +227,7 @@ def run_episode(robot: str, terrain: Terrain, controller_factory: ControllerFact
     touchdowns: list[tuple[float, np.ndarray]] = []
     last_steps = 0
     fall: str | None = None
-    push_windows = [(p, p.time) for p in push]
+    push_windows = [(p, None if p.phase is not None else p.time) for p in push]
     push_times: list[float] = []
     force6 = np.zeros(3)
     torque0 = np.zeros(3)
@@ -257,7 +243,7 @@ def run_episode(robot: str, terrain: Terrain, controller_factory: ControllerFact
             touchdowns.append((t, _touchdown_state(data, biped, hip_site, state, trunk)))
         for j, (p, start) in enumerate(push_windows):
             if start is None and p.phase is not None and touchdowns:
-                t_td = [td for td, _ in touchdowns if td >= p.after]
+                t_td = [td for td, _ in touchdowns if td >= p.time]
                 if len(t_td) >= 3:
                     period = float(np.mean(np.diff([td for td, _ in touchdowns][-4:])))
                     start = t_td[0] + p.phase * period
@@ -268,8 +254,8 @@ def run_episode(robot: str, terrain: Terrain, controller_factory: ControllerFact
             if start is not None and start <= t < start + p.duration:
                 if not push_times or push_times[-1] != start:
                     push_times.append(start)
-                force6[:] = (p.force_x, 0.0, p.force_z)
-                if p.target == "trunk":
+                force6[:] = (p.force[0], 0.0, p.force[1])
+                if p.body == "trunk":
                     point = data.xipos[trunk]
                     body = trunk
                 else:
@@ -445,7 +431,7 @@ def push_sweep(robot: str, terrain: Terrain, controller_factory: ControllerFacto
             lo, hi = 0.0, max_force
             for _ in range(iterations):
                 mid = 0.5 * (lo + hi)
-                push = Push(sign * mid, 0.0, duration, phase=phase, after=after)
+                push = Push(after, (sign * mid, 0.0), duration, phase=phase)
                 res = run_episode(robot, terrain, controller_factory, seed,
                                   after + 1.0 + survive, push=(push,))
                 if res.success and res.push_times:

@@ -15,7 +15,7 @@ import math
 import sys
 import time
 from collections.abc import Sequence
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any
 
@@ -72,8 +72,9 @@ FL_GAINS = FLGains(k1=40.0, k2=400.0, k3=20.0)
 """FL error dynamics at 20 rad/s (critical), speed error at 20 1/s; the thesis gives no gains."""
 SIM_RTOL, SIM_ATOL = 1e-7, 1e-9
 """Long runs use RK45 at these tolerances; the return map uses DOP853 at 1e-12."""
-VPP_PUSHES = (Push(5.0, 0.2, -100.0, 300.0), Push(10.0, 0.2, -100.0, 300.0))
-FDC_PUSHES = (Push(1.0, 0.3, 30.0, 100.0, offset=-0.1), Push(5.0, 0.3, 30.0, 100.0, offset=-0.1))
+VPP_PUSHES = (Push(5.0, (-100.0, 300.0), 0.2), Push(10.0, (-100.0, 300.0), 0.2))
+FDC_PUSHES = (Push(1.0, (30.0, 100.0), 0.3, offset=-0.1),
+              Push(5.0, (30.0, 100.0), 0.3, offset=-0.1))
 """The thesis applies them "to the right foot"; a massless leg passes that on at the hip, so
 they act at the hip (r_h = 0.1 m below the CoM) and also pitch the trunk."""
 ROUGH_H = 0.02
@@ -236,10 +237,10 @@ def push_section(gait: PeriodicGait, quick: bool) -> tuple[dict, dict[str, SimRe
         errs = vlo_errors(res, gait.S)
         per_push = []
         for ps in VPP_PUSHES:
-            after = [e for t, e in errs if ps.t0 <= t < ps.t0 + 5.0]
+            after = [e for t, e in errs if ps.time <= t < ps.time + 5.0]
             per_push.append(
                 {
-                    "t0": ps.t0,
+                    "t0": ps.time,
                     "max_vlo_error_per_stride": after,
                     "max_vlo_error": max(after) if after else None,
                     "last_stride_error": after[-1] if after else None,
@@ -262,9 +263,7 @@ def push_section(gait: PeriodicGait, quick: bool) -> tuple[dict, dict[str, SimRe
                 X0,
                 t_end=20.0,
                 record=False,
-                pushes=[
-                    Push(ps.t0 + dt, ps.duration, ps.fx, ps.fy, ps.offset) for ps in VPP_PUSHES
-                ],
+                pushes=[replace(ps, time=ps.time + dt) for ps in VPP_PUSHES],
             )
             for dt in offsets
         ]
@@ -339,7 +338,7 @@ def fdc_section(gait: PeriodicGait, quick: bool) -> tuple[dict, dict[str, SimRes
             X0,
             t_end=20.0,
             record=False,
-            pushes=[Push(ps.t0 + dt, ps.duration, ps.fx, ps.fy, ps.offset) for ps in FDC_PUSHES],
+            pushes=[replace(ps, time=ps.time + dt) for ps in FDC_PUSHES],
         )
         for dt in offsets
     ]
@@ -354,7 +353,7 @@ def fdc_section(gait: PeriodicGait, quick: bool) -> tuple[dict, dict[str, SimRes
                 X0,
                 t_end=20.0,
                 record=False,
-                pushes=[Push(ps.t0 + dt, ps.duration, fx, fy, ps.offset) for ps in FDC_PUSHES],
+                pushes=[replace(ps, time=ps.time + dt, force=(fx, fy)) for ps in FDC_PUSHES],
             )
             for dt in (0.0, 0.1, 0.2, 0.3)
         ]
@@ -517,7 +516,7 @@ def make_figures(
 
     # pushes: phase portraits
     fig, axs = plt.subplots(3, 2, figsize=(9, 10))
-    marks = [ps.t0 for ps in VPP_PUSHES]
+    marks = [ps.time for ps in VPP_PUSHES]
     _phase(axs[0, 0], axs[0, 1], push_res["vpp"], marks, "VPP")
     _phase(axs[1, 0], axs[1, 1], push_res["combined"], marks, "combined (thesis K)")
     _phase(axs[2, 0], axs[2, 1], push_res["combined_fl_map"], marks, "combined (K on FL map)")
@@ -591,7 +590,7 @@ def make_figures(
 
     # FDC phase portraits
     fig, axs = plt.subplots(2, 2, figsize=(9, 7))
-    _phase(axs[0, 0], axs[0, 1], fdc_res["push"], [ps.t0 for ps in FDC_PUSHES], "FDC push")
+    _phase(axs[0, 0], axs[0, 1], fdc_res["push"], [ps.time for ps in FDC_PUSHES], "FDC push")
     rough = fdc_res["rough"]
     x_end = 12.0
     t_off = float(rough.t[np.argmax(rough.X[:, 0] >= x_end)]) if rough.X[-1, 0] >= x_end else 20.0

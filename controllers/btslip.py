@@ -35,6 +35,8 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.optimize import root
 
+from .pushes import Push
+
 __all__ = [
     "BTSLIPParams",
     "VPPParams",
@@ -214,24 +216,6 @@ class RoughGround:
         elif x > self.x_end - self.ramp:
             w = 0.5 - 0.5 * math.cos(math.pi * (self.x_end - x) / self.ramp)
         return self.h_max * w * unit
-
-
-@dataclass(frozen=True)
-class Push:
-    """Constant external force ``(fx, fy)`` [N] on the trunk during ``[t0, t0 + duration)``."""
-
-    t0: float
-    duration: float
-    fx: float
-    fy: float
-    offset: float = 0.0
-    """Signed distance [m] along the trunk axis from the CoM to the point of application
-    (0: the CoM, no moment; ``-r_h``: the hip, where the legs attach)."""
-
-    def __post_init__(self) -> None:
-        _check_positive("duration", self.duration)
-        if not self.t0 >= 0:
-            raise ValueError(f"t0 must be >= 0, got {self.t0!r}")
 
 
 # --------------------------------------------------------------------------------------------
@@ -529,10 +513,12 @@ def simulate(
     last_off = 1 - feet[0][0]
     landed_from_flight = False  # the other leg is then still behind: no immediate touchdown
     counts = {"vlo": 0, "ds_mid": 0, "touchdown": 0}
-    breaks = sorted({b for ps in pushes for b in (ps.t0, ps.t0 + ps.duration)})
+    # Pushes (controllers.pushes.Push): force (fx, fy) with the template's y up, at offset
+    # along the trunk axis; the body is the trunk whatever it says.
+    breaks = sorted({b for ps in pushes for b in (ps.time, ps.time + ps.duration)})
 
     def active_pushes(tm: float) -> list[tuple[float, float, float]]:
-        return [(ps.fx, ps.fy, ps.offset) for ps in pushes if ps.t0 <= tm < ps.t0 + ps.duration]
+        return [(ps.force[0], ps.force[1], ps.offset) for ps in pushes if ps.active(tm)]
 
     def finish(fell: bool, reason: str) -> SimResult:
         return SimResult(

@@ -314,11 +314,23 @@ def test_bad_input_raises_value_error() -> None:
     with pytest.raises(ValueError, match="mu_vbla"):
         FDCParams(mu_vbla=1.5)
     with pytest.raises(ValueError, match="duration"):
-        Push(1.0, 0.0, 1.0, 1.0)
+        Push(1.0, (1.0, 1.0), 0.0)
     with pytest.raises(ValueError, match="stop must be one of"):
         simulate(P18, VPPController(P18), np.zeros(6) + 1, [(0, 0.0, 0.0)], stop="never")
     with pytest.raises(ValueError, match="speed"):
         find_periodic_gait(P18, -1.0)
+
+
+def test_one_push_class() -> None:
+    """The template, the env and the reference benchmark share controllers.pushes.Push."""
+    from bipedenv.controllers.pushes import Push as TheOne
+
+    from bipedenv.envs import Push as EnvPush
+
+    assert Push is TheOne is EnvPush
+    push = Push(1.0, (30.0, 100.0), 0.3, offset=-0.1)
+    assert push.active(1.0) and push.active(1.29) and not push.active(1.3)
+    assert (push.time, push.force, push.duration, push.offset) == (1.0, (30.0, 100.0), 0.3, -0.1)
 
 
 # ------------------------------------------------------------------------------------- CLI

@@ -2,57 +2,35 @@
 
 A push is a constant world-frame force in the sagittal plane, ``(fx, fz)`` in newtons, on a
 named body for a duration. The thesis tests push the trunk, e.g. ``(-100, 300) N`` for 0.2 s.
+:class:`Push` is :class:`bipedenv.controllers.pushes.Push` (the template and the reference
+benchmark use the same class); the env applies it at the body's centre of mass from its
+``time``, so it rejects a push that sets ``offset`` or ``phase``.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import numpy as np
 
+from bipedenv.controllers.pushes import MAX_PUSH_FORCE, MAX_PUSH_TIME, Push
 from bipedenv.validation import ArgumentTypeError, pair, real
 
 __all__ = ["MAX_PUSH_FORCE", "MAX_PUSH_RATE", "MAX_PUSH_TIME", "Push", "PushGenerator"]
 
-# Bounds: a 10 kN push or 100 pushes per second is far beyond any perturbation test of a
-# 30-odd kg walker; times are episode seconds (a day is far past any episode).
-MAX_PUSH_FORCE = 1e4  # N, per component and for the random magnitude
+# 100 pushes per second is far beyond any perturbation test of a 30-odd kg walker (the force
+# and time bounds, MAX_PUSH_FORCE and MAX_PUSH_TIME, are bipedenv.controllers.pushes').
 MAX_PUSH_RATE = 100.0  # pushes per second
-MAX_PUSH_TIME = 86400.0  # s: push times, durations, push_start
-
-
-@dataclass(frozen=True)
-class Push:
-    """Force ``(fx, fz)`` on ``body`` during ``[time, time + duration)`` (episode seconds)."""
-
-    time: float
-    force: tuple[float, float]
-    duration: float = 0.2
-    body: str = "trunk"
-
-    def __post_init__(self) -> None:
-        real("push time", self.time, low=0.0, high=MAX_PUSH_TIME)
-        real("push duration", self.duration, low=0.0, high=MAX_PUSH_TIME, low_open=True)
-        force = self.force
-        if isinstance(force, str | bytes) or not isinstance(force, Sequence | np.ndarray):
-            raise ArgumentTypeError(f"push force must be (fx, fz) in N, got {force!r}")
-        if len(force) != 2:
-            raise ValueError(f"push force must be (fx, fz) in N: two numbers, got {force!r}")
-        fx = real("push force fx", force[0], low=-MAX_PUSH_FORCE, high=MAX_PUSH_FORCE)
-        fz = real("push force fz", force[1], low=-MAX_PUSH_FORCE, high=MAX_PUSH_FORCE)
-        if not isinstance(self.body, str):
-            raise ArgumentTypeError(f"push body must be a body name, got {self.body!r}")
-        object.__setattr__(self, "force", (fx, fz))
-
-    def active(self, t: float) -> bool:
-        return self.time <= t < self.time + self.duration
 
 
 def as_push(item: Push | dict) -> Push:
     """A :class:`Push` from itself or from a dict of its fields (as YAML configs give them)."""
     if isinstance(item, Push):
+        if item.offset != 0.0 or item.phase is not None:
+            raise ValueError(
+                f"the env pushes a body's centre of mass from the push's time: offset and phase "
+                f"are for the template and the reference benchmark, got {item!r}")
         return item
     if isinstance(item, dict):
         unknown = sorted(set(item) - {"time", "force", "duration", "body"}, key=str)
