@@ -15,13 +15,17 @@ from collections.abc import Sequence
 import numpy as np
 
 from bipedenv.controllers.pushes import MAX_PUSH_FORCE, MAX_PUSH_TIME, Push
-from bipedenv.validation import ArgumentTypeError, pair, real
+from bipedenv.validation import ArgumentTypeError, choice, pair, real
 
-__all__ = ["MAX_PUSH_FORCE", "MAX_PUSH_RATE", "MAX_PUSH_TIME", "Push", "PushGenerator"]
+__all__ = ["MAX_PUSH_FORCE", "MAX_PUSH_RATE", "MAX_PUSH_TIME", "PUSH_DIRECTIONS", "Push",
+           "PushGenerator"]
 
 # 100 pushes per second is far beyond any perturbation test of a 30-odd kg walker (the force
 # and time bounds, MAX_PUSH_FORCE and MAX_PUSH_TIME, are bipedenv.controllers.pushes').
 MAX_PUSH_RATE = 100.0  # pushes per second
+# Directions of random pushes: any in the sagittal plane (uniform angle), or along the walking
+# direction only (forward or backward with equal odds), or one of those two.
+PUSH_DIRECTIONS: tuple[str, ...] = ("sagittal", "horizontal", "forward", "backward")
 
 
 def as_push(item: Push | dict) -> Push:
@@ -47,9 +51,11 @@ def as_push(item: Push | dict) -> Push:
 class PushGenerator:
     """The pushes of one episode: the fixed schedule plus Poisson-timed random pushes.
 
-    Random pushes arrive at ``rate`` per second (after ``random_start`` seconds, one at a time),
-    with magnitude uniform in ``magnitude`` newtons, a direction uniform in the sagittal plane
-    and the given duration, on ``body``.
+    Random pushes arrive at ``rate`` per second (after ``random_start`` seconds, one at a time,
+    none starting after ``random_end`` when it is set), with magnitude uniform in ``magnitude``
+    newtons (or, with ``impulse`` set, an impulse uniform in ``impulse`` N s delivered over the
+    duration: force = impulse / duration), a direction from ``direction`` (:data:`
+    PUSH_DIRECTIONS`) and the given duration, on ``body``.
     """
 
     def __init__(
@@ -60,6 +66,9 @@ class PushGenerator:
         duration: float,
         body: str,
         random_start: float,
+        impulse: tuple[float, float] | None = None,
+        random_end: float | None = None,
+        direction: str = "sagittal",
     ) -> None:
         # All checked here, at construction: a bad value must not surface at a later reset.
         rate = real("push_rate", rate, low=0.0, high=MAX_PUSH_RATE)
@@ -67,6 +76,12 @@ class PushGenerator:
                       equal=True)  # equal bounds: a fixed push size
         duration = real("push_duration", duration, low=0.0, high=MAX_PUSH_TIME, low_open=True)
         random_start = real("push_start", random_start, low=0.0, high=MAX_PUSH_TIME)
+        random_end = real("push_end", random_end, low=random_start, high=MAX_PUSH_TIME,
+                          none=True)
+        if impulse is not None:
+            impulse = pair("push_impulse_range", impulse, low=0.0,
+                           high=MAX_PUSH_FORCE * duration, equal=True)
+        choice("push_direction", direction, PUSH_DIRECTIONS)
         if not isinstance(body, str):
             raise ArgumentTypeError(f"push_body must be a body name, got {body!r}")
         if isinstance(schedule, str | bytes | dict) or not isinstance(schedule, Sequence):
@@ -78,6 +93,9 @@ class PushGenerator:
         self.duration = duration
         self.body = body
         self.random_start = random_start
+        self.random_end = random_end
+        self.impulse = impulse
+        self.direction = direction
         self._random: Push | None = None
 
     @property
@@ -98,9 +116,22 @@ class PushGenerator:
         t = after + float(rng.exponential(1.0 / self.rate))
         if t > MAX_PUSH_TIME:  # a tiny rate: the next push would come after any episode
             return None
-        angle = float(rng.uniform(-math.pi, math.pi))
-        size = float(rng.uniform(*self.magnitude))
-        force = (size * math.cos(angle), size * math.sin(angle))
+        if self.random_end is not None and t > self.random_end:
+            return None  # no more random pushes this episode
+        # Draw order: direction, then size (the sagittal draws are the original ones).
+        sign = 1.0 if self.direction == "forward" else -1.0
+        if self.direction == "sagittal":
+            angle = float(rng.uniform(-math.pi, math.pi))
+        elif self.direction == "horizontal":
+            sign = 1.0 if rng.uniform() < 0.5 else -1.0
+        if self.impulse is not None:
+            size = float(rng.uniform(*self.impulse)) / self.duration
+        else:
+            size = float(rng.uniform(*self.magnitude))
+        if self.direction == "sagittal":
+            force = (size * math.cos(angle), size * math.sin(angle))
+        else:
+            force = (sign * size, 0.0)
         return Push(time=t, force=force, duration=self.duration, body=self.body)
 
     def active(self, t: float, rng: np.random.Generator) -> list[Push]:
