@@ -25,7 +25,7 @@ from typing import Any
 import bipedenv
 from bipedenv.evaluation import REFERENCE, evaluate, policy_env_kwargs, summarize
 from bipedenv.models import ROBOTS
-from bipedenv.terrain import thesis_terrain
+from bipedenv.terrain import TERRAINS
 
 __all__ = [
     "FAMILIES",
@@ -39,10 +39,9 @@ __all__ = [
     "write_outputs",
 ]
 
-FAMILIES: tuple[str, ...] = ("flat", "thesis", "rough", "steps", "slope")
-ROUGH_CM: tuple[float, ...] = (2.0, 4.0, 6.0, 8.0)
-STEPS_CM: tuple[float, ...] = (2.0, 4.0, 6.0)
-SLOPES_DEG: tuple[float, ...] = (-5.0, 5.0)
+# Terrain families: the terrain registry's kinds, each with its levels (Terrain.grid_levels:
+# rough 2-8 cm, steps 2-6 cm, slopes -5 and 5 degrees, the robot's thesis patch, flat ground).
+FAMILIES: tuple[str, ...] = tuple(TERRAINS)
 # Backward trunk impulses (N s): 10 N s is ~0.2 m/s of the 7-link's 45 kg; the reference
 # survives 20 N s on flat ground and fails beyond 30 N s.
 PUSHES_NS: tuple[float, ...] = (0.0, 10.0, 20.0, 30.0, 40.0)
@@ -67,18 +66,10 @@ class Cell:
     push_time: float = PUSH_TIME
 
     def terrain(self) -> tuple[str, dict[str, Any]]:
-        """The env's ``terrain`` and ``terrain_kwargs``."""
-        if self.family == "flat":
-            return "flat", {}
-        if self.family == "thesis":
-            return "thesis", {"amplitude": thesis_terrain(self.robot).amplitude}
-        if self.family == "rough":
-            return "rough", {"amplitude": self.level / 100.0}
-        if self.family == "steps":
-            return "steps", {"height": self.level / 100.0}
-        if self.family == "slope":
-            return "slope", {"degrees": self.level}
-        raise ValueError(f"unknown terrain family {self.family!r}; valid choices: {FAMILIES}")
+        """The env's ``terrain`` and ``terrain_kwargs`` (the kind's :meth:`Terrain.sized`)."""
+        if self.family not in TERRAINS:
+            raise ValueError(f"unknown terrain family {self.family!r}; valid choices: {FAMILIES}")
+        return self.family, TERRAINS[self.family].sized(self.level, self.robot)
 
     def env_kwargs(self) -> dict[str, Any]:
         terrain, terrain_kwargs = self.terrain()
@@ -109,13 +100,7 @@ def _check(name: str, values: Iterable[str], valid: Sequence[str]) -> list[str]:
 
 
 def _levels(family: str, robot: str) -> tuple[float, ...]:
-    return {
-        "flat": (0.0,),
-        "thesis": (100.0 * thesis_terrain(robot).amplitude,),
-        "rough": ROUGH_CM,
-        "steps": STEPS_CM,
-        "slope": SLOPES_DEG,
-    }[family]
+    return TERRAINS[family].grid_levels(robot)
 
 
 def _policy_robot(policy: str) -> str | None:
@@ -254,7 +239,6 @@ def run_cells(cells: Sequence[Cell], workers: int = 1, ray_address: str | None =
 _COLUMNS = ("robot", "terrain", "level", "push", "policy", "episodes", "success_rate",
             "distance_mean", "distance_std", "speed_mean", "cost_of_transport_mean",
             "return_mean", "falls")
-_UNITS = {"flat": "", "thesis": "cm", "rough": "cm", "steps": "cm", "slope": "deg"}
 
 
 def _fmt(value: Any, digits: int = 2) -> str:
@@ -273,7 +257,7 @@ def markdown_table(results: Sequence[dict[str, Any]]) -> str:
         "|---|---|---:|---|---:|---:|---:|---:|---|",
     ]
     for r in results:
-        unit = _UNITS[r["terrain"]]
+        unit = TERRAINS[r["terrain"]].size_unit
         terrain = r["terrain"] if not unit else f"{r['terrain']} {r['level']:g} {unit}"
         falls = ", ".join(f"{k} {v}" for k, v in r["falls"].items()) or "-"
         policy = r["policy"] if r["policy"] == REFERENCE else Path(r["policy"]).parent.name
@@ -285,9 +269,16 @@ def markdown_table(results: Sequence[dict[str, Any]]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _heat_mapped() -> tuple[str, ...]:
+    """The families with sizes above flat ground, so that flat ground is their level 0 (rough,
+    steps; not a slope's up and down, not the thesis patch's one size)."""
+    return tuple(kind for kind, cls in TERRAINS.items() if cls.size_param is not None
+                 and len(cls.levels) > 1 and min(cls.levels) > 0)
+
+
 def _heatmaps(results: Sequence[dict[str, Any]], out: Path) -> list[Path]:
     """Success over terrain level x push, per robot, policy and terrain family that has levels
-    (rough, steps); flat ground is level 0 of each."""
+    (:func:`_heat_mapped`: rough, steps); flat ground is level 0 of each."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -298,7 +289,7 @@ def _heatmaps(results: Sequence[dict[str, Any]], out: Path) -> list[Path]:
     groups = {(r["robot"], r["policy"]) for r in results}
     for robot, policy in sorted(groups):
         mine = [r for r in results if r["robot"] == robot and r["policy"] == policy]
-        for family in ("rough", "steps"):
+        for family in _heat_mapped():
             rows = [r for r in mine if r["terrain"] in ("flat", family)]
             if not any(r["terrain"] == family for r in rows):
                 continue
@@ -317,7 +308,8 @@ def _heatmaps(results: Sequence[dict[str, Any]], out: Path) -> list[Path]:
             ax.set_xticks(range(len(pushes)), [f"{p:g}" for p in pushes])
             ax.set_yticks(range(len(levels)), [f"{v:g}" for v in levels])
             ax.set_xlabel("backward push impulse (N s)")
-            ax.set_ylabel(f"{family} {'amplitude' if family == 'rough' else 'height'} (cm)")
+            kind = TERRAINS[family]
+            ax.set_ylabel(f"{family} {kind.size_param} ({kind.size_unit})")
             name = policy if policy == REFERENCE else Path(policy).parent.name
             ax.set_title(f"success: {robot}, {name}")
             fig.colorbar(image, ax=ax, label="success rate")

@@ -18,12 +18,14 @@ from typing import Any
 import torch
 from stable_baselines3.common.callbacks import BaseCallback
 
+from bipedenv.envs.reference import REFERENCE_MODES
+
 __all__ = ["CriticWarmup", "ResidualScaleRamp", "ZeroResidualInit", "actor_parameters",
            "zero_residual_output"]
 
-# Action modes whose zero action is the reference controller ("command": offsets on its
-# commands, once the env has it).
-ZERO_IS_REFERENCE = ("residual", "command")
+# Action modes whose zero action is the reference controller: the env's modes with the
+# reference in the loop (residual, command; bipedenv.envs.reference.REFERENCE_MODES).
+ZERO_IS_REFERENCE = REFERENCE_MODES
 
 
 def zero_residual_output(model: Any) -> None:

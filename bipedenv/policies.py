@@ -14,6 +14,7 @@ import gymnasium as gym
 import numpy as np
 
 from bipedenv.envs.base import BipedEnv
+from bipedenv.envs.reference import REFERENCE_MODES
 
 __all__ = ["PretrainedModel", "PretrainedPolicy", "ReferencePolicy", "load_pretrained",
            "pretrained_model", "pretrained_models"]
@@ -55,7 +56,7 @@ class ReferencePolicy:
                 f"observation has shape {obs.shape}, expected {single} or (1, *{single}): "
                 "the reference policy drives its one env"
             )
-        if self.env.action_mode != "torque":  # a zero residual / command is the reference
+        if self.env.action_mode in REFERENCE_MODES:  # a zero residual / command: the reference
             action = np.zeros(self.env.action_space.shape, dtype=np.float32)
         else:
             action = np.clip(self.env.normalized_reference(), -1.0, 1.0).astype(np.float32)

@@ -66,9 +66,34 @@ def _check_start(value: float) -> None:
 
 
 class Terrain(ABC):
-    """Ground height along x. Subclasses are frozen dataclasses."""
+    """Ground height along x. Subclasses are frozen dataclasses, registered in :data:`TERRAINS`.
+
+    Besides its formula a kind says how it is sized by one number, the *level* of a benchmark
+    cell (:mod:`bipedenv.bench`) and of ``bipedenv demo --models``: ``size_param`` is the
+    parameter a level sets (None: the kind has no size), ``size_unit`` the level's unit in
+    tables and figures, ``level_per_unit`` how many level units make one unit of that parameter
+    (100: levels in cm of a parameter in m), ``levels`` the levels of the default benchmark grid
+    and ``example_level`` the one the demo pictures.
+    """
 
     kind: ClassVar[str]
+    size_param: ClassVar[str | None] = None
+    size_unit: ClassVar[str] = ""
+    level_per_unit: ClassVar[float] = 1.0
+    levels: ClassVar[tuple[float, ...]] = (0.0,)
+    example_level: ClassVar[float] = 0.0
+
+    @classmethod
+    def grid_levels(cls, robot: str) -> tuple[float, ...]:
+        """The levels of the default benchmark grid for ``robot``."""
+        return cls.levels
+
+    @classmethod
+    def sized(cls, level: float, robot: str) -> dict[str, Any]:
+        """The :func:`make_terrain` parameters of ``level`` for ``robot``."""
+        if cls.size_param is None:
+            return {}
+        return {cls.size_param: level / cls.level_per_unit}
 
     @abstractmethod
     def heights(self, x: np.ndarray) -> np.ndarray:
@@ -105,6 +130,9 @@ class ThesisSine(Terrain):
     """
 
     kind: ClassVar[str] = "thesis"
+    size_param: ClassVar[str | None] = "amplitude"
+    size_unit: ClassVar[str] = "cm"
+    level_per_unit: ClassVar[float] = 100.0
     amplitude: float = 0.04
     offset: float = 0.01
     frequency: float = 20.0
@@ -117,6 +145,15 @@ class ThesisSine(Terrain):
         real("frequency", self.frequency, low=0.0, high=MAX_FREQUENCY, low_open=True)
         _check_start(self.start)
         real("length", self.length, low=0.0, high=MAX_EXTENT)
+
+    @classmethod
+    def grid_levels(cls, robot: str) -> tuple[float, ...]:
+        return (100.0 * thesis_terrain(robot).amplitude,)
+
+    @classmethod
+    def sized(cls, level: float, robot: str) -> dict[str, Any]:
+        """The robot's thesis patch whatever the level (it has one size per robot)."""
+        return {"amplitude": thesis_terrain(robot).amplitude}
 
     def heights(self, x: np.ndarray) -> np.ndarray:
         x = np.asarray(x, dtype=float)
@@ -135,6 +172,11 @@ class Rough(Terrain):
     """
 
     kind: ClassVar[str] = "rough"
+    size_param: ClassVar[str | None] = "amplitude"
+    size_unit: ClassVar[str] = "cm"
+    level_per_unit: ClassVar[float] = 100.0
+    levels: ClassVar[tuple[float, ...]] = (2.0, 4.0, 6.0, 8.0)
+    example_level: ClassVar[float] = 4.0
     amplitude: float = 0.02
     correlation_length: float = 0.15
     seed: int = 0
@@ -185,6 +227,11 @@ class Steps(Terrain):
     """
 
     kind: ClassVar[str] = "steps"
+    size_param: ClassVar[str | None] = "height"
+    size_unit: ClassVar[str] = "cm"
+    level_per_unit: ClassVar[float] = 100.0
+    levels: ClassVar[tuple[float, ...]] = (2.0, 4.0, 6.0)
+    example_level: ClassVar[float] = 4.0
     height: float = 0.04
     length: float = 0.5
     start: float = 1.5
@@ -212,6 +259,10 @@ class Slope(Terrain):
     """A constant incline of ``degrees`` (negative: downhill) from ``start``."""
 
     kind: ClassVar[str] = "slope"
+    size_param: ClassVar[str | None] = "degrees"
+    size_unit: ClassVar[str] = "deg"
+    levels: ClassVar[tuple[float, ...]] = (-5.0, 5.0)
+    example_level: ClassVar[float] = 5.0
     degrees: float = 5.0
     start: float = 1.5
 

@@ -45,6 +45,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from bipedenv.envs.reference import ACTION_MODES
 from bipedenv.evaluation import (
     DEFAULT_ENV_ID,
     RUN_FILE,
@@ -72,8 +73,8 @@ __all__ = [
 ]
 
 ALGOS: tuple[str, ...] = ("ppo", "sac")
-# "command" (offsets on the reference's commands) is validated by the env that implements it.
-MODES: tuple[str, ...] = ("residual", "torque", "command")
+# The action modes: the env's registry (torque, residual, command; bipedenv.envs.reference).
+MODES: tuple[str, ...] = ACTION_MODES
 # Vector-env backends: "batched" (bipedenv.vector's native batched env), "dummy" (SB3
 # DummyVecEnv, in-process: faster than subprocesses for this env on a 2-core machine),
 # "subproc" (SB3 SubprocVecEnv).

@@ -158,3 +158,22 @@ def test_scalar_height_lookup_equals_the_interpolation(terrain: Terrain) -> None
     vector = profile.height_at(xs)
     scalar = np.array([profile.height_at(float(x)) for x in xs])
     np.testing.assert_allclose(scalar, vector, rtol=0, atol=1e-12)
+
+
+def test_every_kind_is_sized_for_the_benchmark_and_the_demo() -> None:
+    """bench and demo --models read each kind's size from the registry: every level a kind
+    declares builds that kind, in its unit (levels in cm of a parameter in m)."""
+    from bipedenv.models import ROBOTS
+
+    for kind, cls in TERRAINS.items():
+        for robot in ROBOTS:
+            for level in (*cls.grid_levels(robot), cls.example_level):
+                assert make_terrain(kind, **cls.sized(level, robot)).kind == kind
+    assert TERRAINS["flat"].sized(0.0, "seven_link") == {}
+    assert TERRAINS["rough"].sized(4.0, "seven_link") == {"amplitude": 0.04}
+    assert TERRAINS["steps"].sized(2.0, "five_link") == {"height": 0.02}
+    assert TERRAINS["slope"].sized(-5.0, "five_link") == {"degrees": -5.0}
+    for robot in ROBOTS:
+        amplitude = thesis_terrain(robot).amplitude
+        assert TERRAINS["thesis"].grid_levels(robot) == (100.0 * amplitude,)
+        assert TERRAINS["thesis"].sized(0.0, robot) == {"amplitude": amplitude}
