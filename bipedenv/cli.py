@@ -57,38 +57,14 @@ class _Parser(argparse.ArgumentParser):
 
 def _models_demo(out: Path) -> int:
     """Build both robots on every terrain kind, render a PNG of each, print a summary."""
-    import imageio.v3 as iio
-    import mujoco
-    import numpy as np
+    from bipedenv.plots import model_pictures
 
-    from bipedenv.models import ROBOTS, build_model
-    from bipedenv.terrain import Flat, Rough, Slope, Steps, thesis_terrain
-
-    out.mkdir(parents=True, exist_ok=True)
     print(f"{'robot':<11} {'terrain':<8} {'nq':>3} {'nu':>3} {'mass kg':>8} {'hfield':>10}  png")
-    for robot in ROBOTS:
-        for terrain in (Flat(), thesis_terrain(robot), Rough(amplitude=0.04, seed=0),
-                        Steps(height=0.04), Slope(degrees=5.0)):
-            # Start the feature just ahead of the robot so the picture shows it.
-            if hasattr(terrain, "start"):
-                terrain = dataclasses.replace(terrain, start=0.5)
-            biped = build_model(robot, terrain)
-            model = biped.model
-            data = mujoco.MjData(model)
-            x = 0.6
-            data.qpos[model.joint("rootx").qposadr[0]] = x
-            # rootz is the offset from the standing pose: lift it over the ground under the feet.
-            data.qpos[model.joint("rootz").qposadr[0]] = float(
-                np.max(biped.height_at(np.linspace(x - 0.2, x + 0.2, 41)))) + 0.005
-            mujoco.mj_forward(model, data)
-            with mujoco.Renderer(model, 360, 480) as renderer:
-                renderer.update_scene(data, camera="track")
-                pixels = renderer.render()
-            path = out / f"{robot}_{terrain.kind}.png"
-            iio.imwrite(path, pixels)
-            print(f"{robot:<11} {terrain.kind:<8} {model.nq:>3} {model.nu:>3} "
-                  f"{model.body('trunk').subtreemass[0]:>8.2f} {model.hfield_ncol[0]:>10}  {path}")
-    print(f"wrote {2 * 5} PNGs to {out}")
+    rows = model_pictures(out)
+    for r in rows:
+        print(f"{r['robot']:<11} {r['kind']:<8} {r['nq']:>3} {r['nu']:>3} "
+              f"{r['mass']:>8.2f} {r['hfield']:>10}  {r['path']}")
+    print(f"wrote {len(rows)} PNGs to {out}")
     return 0
 
 
@@ -230,51 +206,9 @@ def _video_writer(path: Path, fps: int) -> Any:
     return imageio.get_writer(path, fps=fps, codec="libx264", macro_block_size=8)
 
 
-def _demo_figures(rec: Recording, names: Sequence[str], out: Path) -> list[Path]:
-    import matplotlib.pyplot as plt
-    import numpy as np
-
-    t = np.array(rec.time)
-    com, vel = np.array(rec.com), np.array(rec.com_velocity)
-    torques, grf = np.array(rec.torques), np.array(rec.grf)
-    paths = []
-    fig, (ax1, ax2) = plt.subplots(2, 1, sharex=True, figsize=(8, 5))
-    ax1.plot(t, com[:, 1])
-    ax1.set_ylabel("CoM height (m)")
-    ax2.plot(t, vel[:, 0])
-    ax2.set_ylabel("CoM forward speed (m/s)")
-    ax2.set_xlabel("time (s)")
-    paths.append(out / "com.png")
-    fig.tight_layout()
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
-    fig, ax = plt.subplots(figsize=(8, 4))
-    for i, name in enumerate(names):
-        ax.plot(t, torques[:, i], label=name, lw=0.8)
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("motor torque (N m)")
-    ax.legend(ncol=3, fontsize=8)
-    paths.append(out / "torques.png")
-    fig.tight_layout()
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
-    fig, (ax1, ax2) = plt.subplots(2, 1, sharex=True, figsize=(8, 5))
-    for leg, side in enumerate(("left", "right")):
-        ax1.plot(t, grf[:, leg, 0], label=side, lw=0.8)
-        ax2.plot(t, grf[:, leg, 1], label=side, lw=0.8)
-    ax1.set_ylabel("GRF x (N)")
-    ax2.set_ylabel("GRF z (N)")
-    ax2.set_xlabel("time (s)")
-    ax1.legend()
-    paths.append(out / "grf.png")
-    fig.tight_layout()
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
-    return paths
-
-
 def _walk_demo(out: Path, seconds: float, seed: int) -> int:
     """The 7-link on the thesis terrain with the reference controller, through the env."""
+    from bipedenv.plots import demo_figures
     from bipedenv.terrain import thesis_terrain
 
     steps = int(round(seconds * 100))  # the env's default 100 Hz
@@ -284,7 +218,7 @@ def _walk_demo(out: Path, seconds: float, seed: int) -> int:
     with _video_writer(video, VIDEO_FPS) as writer:
         metrics, rec, names = _record("reference", "BTSLIPWalker-v0", kwargs, seed, steps,
                                       VIDEO_FPS, on_frame=writer.append_data)
-    figures = _demo_figures(rec, names, out)
+    figures = demo_figures(rec, names, out)
     print(f"seven_link on the thesis terrain, reference controller, {metrics.duration:.1f} s: "
           f"distance {metrics.distance:.2f} m, mean speed {metrics.mean_speed:.2f} m/s, "
           f"success {metrics.success} (fall: {metrics.fall})")

@@ -24,8 +24,8 @@ import numpy as np
 
 import bipedenv  # noqa: F401  (registers the envs)
 from bipedenv.argtypes import float_in, int_in
-from bipedenv.controllers.fast_bench import controller_costs, seconds_per_call
 from bipedenv.controllers.reference import set_initial_state
+from bipedenv.fast_bench import controller_costs, seconds_per_call
 from bipedenv.models import ROBOTS
 
 __all__ = ["TARGETS", "add_arguments", "main", "measure", "run", "table", "targets"]

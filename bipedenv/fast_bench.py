@@ -1,13 +1,14 @@
 """Cost of a reference-controller call, "python" vs "fast", against ``mj_step``, in one run.
 
-    python -m bipedenv.controllers.fast_bench [--seconds 1] [--rounds 5] [--json]
-    python -m bipedenv.controllers.fast_bench --profile python   # pyinstrument, both robots
+    python -m bipedenv.fast_bench [--seconds 1] [--rounds 5] [--json]
+    python -m bipedenv.fast_bench --profile python   # pyinstrument, both robots
 
 Per robot: states are recorded along the Python controller's own walk; each timing loop writes
 one of them into ``MjData`` and calls the controller (the write alone is timed and subtracted);
 ``mj_step`` runs on the same model from the walking start (reset every 500 steps so contacts
 stay realistic). The three are timed in turn for ``--rounds`` rounds and the medians reported,
-so a shared, noisy machine loads them alike.
+so a shared, noisy machine loads them alike. (A script of the package, not of
+``controllers/``: it builds the robots' models, which the controllers library does not import.)
 """
 
 from __future__ import annotations
@@ -20,8 +21,8 @@ from collections.abc import Callable
 
 import mujoco
 import numpy as np
-from bipedenv.controllers.reference import ReferenceController, set_initial_state
 
+from bipedenv.controllers.reference import ROBOTS, ReferenceController, set_initial_state
 from bipedenv.models import build_model
 
 __all__ = ["controller_costs", "main", "seconds_per_call"]
@@ -131,12 +132,12 @@ def main(argv: list[str] | None = None) -> None:
                         help="print a pyinstrument profile of this implementation instead")
     args = parser.parse_args(argv)
     if args.profile:
-        for robot in ("five_link", "seven_link"):
+        for robot in ROBOTS:
             print(f"--- {robot}, {args.profile} ---")
             print(profile(robot, args.profile))
         return
     out = {robot: controller_costs(robot, args.seconds, args.rounds)
-           for robot in ("five_link", "seven_link")}
+           for robot in ROBOTS}
     if args.json:
         print(json.dumps(out, indent=2))
         return
