@@ -11,9 +11,11 @@ ratios, as in :mod:`bipedenv.throughput`):
   workload (the states before each policy step and its torques, recorded from the batched
   env's own sub-envs) on 2 threads, and ``mujoco.rollout`` on 2 threads over that workload
   (one C call: the limit row); physics steps/s.
-- the serial fraction: the share of a 1-thread batched step spent outside the GIL-free
-  physics loop (timed in place), and Amdahl's projection of the thread scaling to 16 and 64
-  cores from it;
+- the serial fraction s: the share of a 1-thread batched step spent outside the GIL-free
+  physics loop (timed in place), and two projections of the thread scaling to 16 and 64 cores
+  from it: Amdahl's 1 / (s + (1 - s) / n) (the serial part overlaps nothing) and the GIL bound
+  min(n, 1 / s) (a thread's Python runs while the other threads' physics does, so at most one
+  GIL's worth of Python per unit time limits the batch);
 - PPO (SB3, 8 envs, one torch thread, the same settings) through :class:`SB3VecEnv` and through
   ``DummyVecEnv``: training env steps/s.
 """
@@ -211,7 +213,10 @@ def serial_fraction(robot: str, mode: str, steps: int = 200) -> dict[str, float]
     per_env = 1e6 / (steps * N_ENVS)
     return {"serial_fraction": s, "us_per_env_step": total * per_env,
             "us_serial_per_env_step": (total - inside[0]) * per_env,
-            **{f"amdahl_{n}": 1.0 / (s + (1.0 - s) / n) for n in (2, 16, 64)}}
+            # Amdahl: the serial part overlaps nothing. The GIL bound: a thread's serial part
+            # overlaps the other threads' GIL-free physics, so n threads reach min(n, 1 / s).
+            **{f"amdahl_{n}": 1.0 / (s + (1.0 - s) / n) for n in (2, 16, 64)},
+            **{f"gil_bound_{n}": min(float(n), 1.0 / s) for n in (2, 16, 64)}}
 
 
 def _ppo_probe(backend: str, robot: str, steps: int) -> Callable[[], int]:
@@ -343,14 +348,15 @@ def table_batched(results: dict[str, Any]) -> str:
             else:
                 lines.append(f"| {robot} | {name} | | {e['ratio']:.2f} |")
     lines += ["", "| robot | mode | serial fraction | µs per env step (serial) | Amdahl 2 / 16 / "
-              "64 cores |", "|---|---|---:|---:|---|"]
+              "64 cores | GIL bound 2 / 16 / 64 |", "|---|---|---:|---:|---|---|"]
     for robot, row in results["robots"].items():
         for mode in ("residual", "torque"):
             s = row[f"serial fraction {mode}"]
             lines.append(f"| {robot} | {mode} | {s['serial_fraction']:.2f} | "
                          f"{s['us_per_env_step']:.0f} ({s['us_serial_per_env_step']:.0f}) | "
                          f"{s['amdahl_2']:.2f} / {s['amdahl_16']:.2f} / "
-                         f"{s['amdahl_64']:.2f} |")
+                         f"{s['amdahl_64']:.2f} | {s['gil_bound_2']:.2f} / "
+                         f"{s['gil_bound_16']:.2f} / {s['gil_bound_64']:.2f} |")
     lines += ["", "| robot | target | measured | met |", "|---|---|---:|---|"]
     for t in results["targets"]:
         lines.append(f"| {t['robot']} | {t['target']} | {t['measured']:.2f} | "

@@ -521,10 +521,13 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         reward += terms["reward_residual"]
         # The push-recovery terms: zero weights (the default) leave the reward as it was.
         terms["reward_fall"] = -self._fall_penalty if terminated else 0.0
-        terms["reward_action_rate"] = -self._action_rate_cost_weight * rewards.quadratic_cost(
-            act - self._last_action)
+        if self._action_rate_cost_weight:
+            terms["reward_action_rate"] = -self._action_rate_cost_weight * (
+                rewards.quadratic_cost(act - self._last_action))
+            self._last_action[:] = act
+        else:  # -0.0 x cost, without computing the cost on this per-step path
+            terms["reward_action_rate"] = -0.0
         reward += terms["reward_fall"] + terms["reward_action_rate"]
-        self._last_action[:] = act
         obs = self._get_obs()
         info = {**self._info(fall, unstable, x_velocity, terrain_end,
                              _MUJOCO_WARNINGS.n - warnings_before), **terms}
