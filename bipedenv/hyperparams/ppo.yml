@@ -69,3 +69,13 @@ BTSLIPWalkerRough-v0:
     residual_cost_weight: 0.1
     reference_in_loop: true
     terrain_scan_points: 8
+# Push recovery (docs/envs.md): rough ground, so the terrain heights ahead are observed too.
+BTSLIPWalkerPush-v0: &push
+  <<: *default
+  env_kwargs:
+    action_mode: residual
+    residual_scale: 0.2
+    residual_cost_weight: 0.1
+    reference_in_loop: true
+    terrain_scan_points: 8
+BTSLIPWalker5LinkPush-v0: *push
