@@ -384,3 +384,12 @@ def test_step_and_reset_after_close_raise() -> None:
     with pytest.raises(RuntimeError, match=r"reset\(\) on a closed env"):
         env.reset(seed=0)
     env.close()  # closing twice is fine
+
+
+@pytest.mark.parametrize("render_mode", [5, 1.5, ["rgb_array"], b"rgb_array"])
+def test_a_non_string_render_mode_gets_the_envs_error_through_gymnasium_make(
+        render_mode: object) -> None:
+    """gymnasium.make itself calls render_mode.endswith on an unknown mode: the declared
+    modes let a non-string through to the env's own check."""
+    with pytest.raises(ValueError, match="render_mode"):
+        gym.make("BTSLIPWalker-v0", render_mode=render_mode)

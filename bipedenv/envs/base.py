@@ -55,6 +55,17 @@ def _has_display() -> bool:
 # (gymnasium's check_env) work headless.
 RENDER_MODES: tuple[str, ...] = ("rgb_array", "depth_array") + (
     ("human",) if _has_display() else ())
+
+
+class _RenderModes(list):
+    """The declared render modes. ``gymnasium.make`` calls ``render_mode.endswith`` on a value
+    that is not among them, which crashes on a non-string (``render_mode=5``); a non-string
+    counts as "in" here, so it reaches the env's own check and its ``ValueError``."""
+
+    def __contains__(self, item: object) -> bool:
+        return not isinstance(item, str) or super().__contains__(item)
+
+
 # Observation bounds (the observation is clipped to them): far outside anything a walk reaches,
 # finite so the space is a bounded Box.
 _MAX_HEIGHT = 2.0  # m
@@ -146,7 +157,7 @@ def _range(name: str, value: Any) -> tuple[float, float]:
 class BipedEnv(MujocoEnv, utils.EzPickle):
     """A planar biped walking on a terrain; see :class:`~bipedenv.envs.BTSLIPWalkerEnv`."""
 
-    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 100}
+    metadata = {"render_modes": _RenderModes(RENDER_MODES), "render_fps": 100}
 
     def __init__(
         self,
