@@ -293,24 +293,22 @@ def _robot_rows(robot: str, seconds: float, rounds: int, ppo: bool) -> dict[str,
                                                               or "rollout" in name)
                                   else "env steps"} for name, v in r.items()}
 
-    def ratio(a: str, b: str) -> dict[str, Any]:
-        return {"ratio": float(np.median(r[a] / r[b])), "per_round": (r[a] / r[b]).round(3)
-                .tolist()}
-
-    row["batched residual / single env"] = ratio("batched residual x2 threads",
-                                                 "single env residual")
-    row["batched residual x2 / x1 threads"] = ratio("batched residual x2 threads",
-                                                    "batched residual x1 threads")
-    row["batched residual / SubprocVecEnv x2"] = ratio("batched residual x2 threads",
-                                                       "SubprocVecEnv residual x2 workers")
-    row["batched torque / raw 2 threads"] = ratio("batched torque x2 threads",
-                                                  "raw mj_step replay x2 threads")
-    row["batched torque / rollout 2 threads"] = ratio("batched torque x2 threads",
-                                                      "mujoco.rollout replay x2 threads")
-    row["raw 2 threads / 1 thread"] = ratio("raw mj_step replay x2 threads",
-                                            "raw mj_step replay x1 thread")
-    if ppo:
-        row["PPO batched / DummyVecEnv"] = ratio("PPO batched", "PPO dummy")
+    ratios = [  # (row, numerator probe, denominator probe)
+        ("batched residual / single env", "batched residual x2 threads", "single env residual"),
+        ("batched residual x2 / x1 threads", "batched residual x2 threads",
+         "batched residual x1 threads"),
+        ("batched residual / SubprocVecEnv x2", "batched residual x2 threads",
+         "SubprocVecEnv residual x2 workers"),
+        ("batched torque / raw 2 threads", "batched torque x2 threads",
+         "raw mj_step replay x2 threads"),
+        ("batched torque / rollout 2 threads", "batched torque x2 threads",
+         "mujoco.rollout replay x2 threads"),
+        ("raw 2 threads / 1 thread", "raw mj_step replay x2 threads",
+         "raw mj_step replay x1 thread"),
+    ] + ([("PPO batched / DummyVecEnv", "PPO batched", "PPO dummy")] if ppo else [])
+    for name, a, b in ratios:
+        row[name] = {"ratio": float(np.median(r[a] / r[b])),
+                     "per_round": (r[a] / r[b]).round(3).tolist()}
     for mode in ("residual", "torque"):
         row[f"serial fraction {mode}"] = serial_fraction(robot, mode)
     return row
