@@ -100,3 +100,28 @@ def test_step_profile_accounts_for_the_step(mode: str) -> None:
     elif calls is not None:  # the Python loop: listed under the physics loop it runs in
         assert calls <= parts["physics loop (_simulate)"]
     assert parts["raw physics of the same steps (replay)"] > 0
+
+
+def test_batched_table_has_every_row_and_target() -> None:
+    """bench-speed --batched, tiny budget: every probe measured, every ratio and projection
+    consistent with its rows (speed itself is the benchmark's business, not the test's)."""
+    from bipedenv.batched_throughput import BATCHED_TARGETS, measure_batched, table_batched
+
+    found = measure_batched(0.02, rounds=1, robots=["five_link"], ppo=False)
+    row = found["robots"]["five_link"]
+    for probe in ("single env residual", "batched residual x1 threads",
+                  "batched residual x2 threads", "SubprocVecEnv residual x2 workers",
+                  "batched torque x2 threads", "raw mj_step replay x2 threads",
+                  "mujoco.rollout replay x2 threads"):
+        assert row[probe]["per_s"] > 0
+    ratio = row["batched residual / single env"]["ratio"]
+    assert ratio == pytest.approx(row["batched residual x2 threads"]["per_s"]
+                                  / row["single env residual"]["per_s"])
+    for mode in ("residual", "torque"):
+        s = row[f"serial fraction {mode}"]
+        assert 0.0 < s["serial_fraction"] < 1.0
+        assert s["gil_bound_64"] == pytest.approx(min(64.0, 1.0 / s["serial_fraction"]))
+        assert s["amdahl_2"] <= s["gil_bound_2"] <= 2.0
+    names = {t["row"] for t in found["targets"]}
+    assert names == {n for n, _, _ in BATCHED_TARGETS if not n.startswith("PPO")}
+    assert "| five_link | batched residual / single env |" in table_batched(found)
