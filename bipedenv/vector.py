@@ -4,9 +4,9 @@
 vectorization mode of these ids is ``"vector_entry_point"``) returns a :class:`BipedVectorEnv`.
 Each sub-env is the single env (:class:`bipedenv.envs.BTSLIPWalkerEnv`) built with the same
 kwargs; a policy step of a sub-env is one compiled call that releases the GIL for its whole
-physics loop (:mod:`bipedenv.steploop`), so ``num_threads`` worker threads, each stepping a
-contiguous slice of the envs, overlap their physics while the short Python parts (observation,
-reward, info) take turns.
+physics loop (:mod:`bipedenv.steploop`), so ``num_threads`` worker threads, each taking the next
+env not yet stepped, overlap their physics while the short Python parts (observation, reward,
+info) take turns.
 
 Semantics (Gymnasium 1.x):
 
@@ -31,6 +31,7 @@ Stable-Baselines3's ``VecEnv`` API (SB3 takes no Gymnasium vector envs).
 
 from __future__ import annotations
 
+import itertools
 import os
 from collections.abc import Iterable, Sequence
 from concurrent.futures import ThreadPoolExecutor
@@ -58,6 +59,23 @@ def _positive_int(name: str, value: Any) -> int:
     if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
         raise ValueError(f"{name} must be an int >= 1, got {value!r}")
     return int(value)
+
+
+class _Indices:
+    """0 .. n-1 handed out once each to whichever thread asks next."""
+
+    def __init__(self, n: int) -> None:
+        self._next = itertools.count()
+        self._n = n
+
+    def __iter__(self) -> _Indices:
+        return self
+
+    def __next__(self) -> int:
+        i = next(self._next)
+        if i >= self._n:
+            raise StopIteration
+        return i
 
 
 def _autoreset_mode(value: Any) -> AutoresetMode:
@@ -119,8 +137,6 @@ class BipedVectorEnv(VectorEnv):
         self._elapsed = np.zeros(n, dtype=np.int64)
         self._infos: list[dict[str, Any]] = [{} for _ in range(n)]
         self._final: list[tuple[np.ndarray, dict[str, Any]] | None] = [None] * n
-        bounds = np.linspace(0, n, self.num_threads + 1).round().astype(int)
-        self._slices = [range(a, b) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
         self._pool = (ThreadPoolExecutor(self.num_threads, thread_name_prefix="bipedenv")
                       if self.num_threads > 1 else None)
         self._has_reset = False
@@ -130,11 +146,19 @@ class BipedVectorEnv(VectorEnv):
 
     # --- the batch, per slice ----------------------------------------------------------------
     def _run(self, work: Any, *args: Any) -> None:
-        """``work(indices, *args)`` over each thread's slice; exceptions re-raised here."""
+        """``work(indices, *args)`` over all envs; exceptions re-raised here.
+
+        With a pool, each thread takes the next env index from a shared counter until none is
+        left (not a fixed slice each): a thread whose envs ran short (a walking robot is
+        cheaper than a fallen one, a reset dearer than a step) takes over the rest instead
+        of idling at the end of the batch step. Which thread steps an env changes nothing
+        in it."""
         if self._pool is None:
             work(range(self.num_envs), *args)
             return
-        futures = [self._pool.submit(work, s, *args) for s in self._slices]
+        # next() on a shared itertools.count is atomic under the GIL
+        indices = _Indices(self.num_envs)
+        futures = [self._pool.submit(work, indices, *args) for _ in range(self.num_threads)]
         errors = [f.exception() for f in futures]
         for err in errors:
             if err is not None:
