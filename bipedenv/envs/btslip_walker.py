@@ -19,7 +19,7 @@ class BTSLIPWalkerEnv(BipedEnv):
     runs at every physics step in the order ``mj_step1``, controller, ``mj_step2``. Torque mode
     runs the physics alone by default (the policy step is one ``mj_step`` call);
     ``reference_in_loop=True`` runs the reference there too, without applying its torques, so
-    its per-leg FSM phase is observed and its torques are reported in ``info`` (20-25 % more
+    its per-leg FSM phase is observed and its torques are reported in ``info`` (10-30 % more
     time per step; ``benchmarks/throughput.py``).
 
     Physics runs at the model's 1 ms step (1 kHz); the policy acts every ``frame_skip`` physics
