@@ -66,7 +66,7 @@ CASES: list[tuple[list[str], str]] = [
     (["eval", "--env-kwargs", '{"terrain": "lava"}'], "unknown terrain 'lava'"),
     (["eval", "--env-kwargs", '{"robot": "three_link"}'], "three_link"),
     (["eval", "--env-kwargs", '{"action_mode": "position"}'], "position"),
-    (["eval", "--env-kwargs", '{"render_mode": 1}'], "--env-kwargs: bad value"),
+    (["eval", "--env-kwargs", '{"render_mode": 1}'], "--env-kwargs: unknown render_mode 1"),
     (["eval", "--episodes", "0"], "--episodes: must be an integer >= 1"),
     (["eval", "--episodes", "2.5"], "--episodes: must be an integer"),
     (["eval", "--seed", "-1"], "--seed: must be an integer in [0,"),
