@@ -345,28 +345,12 @@ class _WorkStarted(Exception):
 @contextlib.contextmanager
 def _no_work() -> Iterator[None]:
     """The CLI's work functions raise: a bad input must be refused before them."""
-    import bipedenv.bench
-    import bipedenv.evaluation
-    import bipedenv.throughput
-    import bipedenv.training
     from bipedenv import cli
 
     def refuse(*args: Any, **kwargs: Any) -> None:
         raise _WorkStarted
 
-    targets: list[tuple[Any, str]] = [
-        (bipedenv.evaluation, "evaluate"), (bipedenv.bench, "run_cells"),
-        (bipedenv.training, "train"), (bipedenv.training, "resume"),
-        (bipedenv.training, "plot_learning_curves"), (bipedenv.throughput, "run"),
-        (cli, "_record"), (cli, "_walk_demo"), (cli, "_models_demo")]
-    try:
-        import bipedenv.sweep
-
-        targets.append((bipedenv.sweep, "run_sweep"))
-    except ImportError:
-        pass
-    saved = [(owner, name, getattr(owner, name)) for owner, name in targets
-             if hasattr(owner, name)]
+    saved = [(owner, name, getattr(owner, name)) for owner, name in cli.work_entry_points()]
     for owner, name, _ in saved:
         setattr(owner, name, refuse)
     try:

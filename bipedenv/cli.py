@@ -643,6 +643,24 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def work_entry_points() -> list[tuple[Any, str]]:
+    """(owner, attribute) of every function where a subcommand's work begins. Every bad
+    argument must be refused before any of them runs: tests/test_cli_errors.py,
+    tests/test_fuzz_cli.py and benchmarks/reliability.py replace them to check that, from
+    this one list."""
+    import bipedenv.bench
+    import bipedenv.evaluation
+    import bipedenv.sweep
+    import bipedenv.throughput
+    import bipedenv.training
+
+    return [(bipedenv.evaluation, "evaluate"), (bipedenv.bench, "run_cells"),
+            (bipedenv.training, "train"), (bipedenv.training, "resume"),
+            (bipedenv.sweep, "run_sweep"), (bipedenv.training, "plot_learning_curves"),
+            (bipedenv.throughput, "run"), (sys.modules[__name__], "_record"),
+            (sys.modules[__name__], "_walk_demo"), (sys.modules[__name__], "_models_demo")]
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)

@@ -19,25 +19,11 @@ class WorkStarted(AssertionError):
 
 @pytest.fixture
 def no_work(monkeypatch: pytest.MonkeyPatch) -> None:
-    import bipedenv.bench
-    import bipedenv.evaluation
-    import bipedenv.sweep
-    import bipedenv.throughput
-    import bipedenv.training
-
     def refuse(*args: object, **kwargs: object) -> None:
         raise WorkStarted("the command started its work before rejecting the input")
 
-    monkeypatch.setattr(bipedenv.evaluation, "evaluate", refuse)
-    monkeypatch.setattr(bipedenv.bench, "run_cells", refuse)
-    monkeypatch.setattr(bipedenv.training, "train", refuse)
-    monkeypatch.setattr(bipedenv.training, "resume", refuse)
-    monkeypatch.setattr(bipedenv.sweep, "run_sweep", refuse)
-    monkeypatch.setattr(bipedenv.training, "plot_learning_curves", refuse)
-    monkeypatch.setattr(bipedenv.throughput, "run", refuse)
-    monkeypatch.setattr(cli, "_record", refuse)
-    monkeypatch.setattr(cli, "_walk_demo", refuse)
-    monkeypatch.setattr(cli, "_models_demo", refuse)
+    for owner, name in cli.work_entry_points():
+        monkeypatch.setattr(owner, name, refuse)
 
 
 def usage_error(argv: list[str], capsys: pytest.CaptureFixture[str]) -> str:

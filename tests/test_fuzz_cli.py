@@ -32,25 +32,13 @@ class WorkStarted(Exception):
 @contextlib.contextmanager
 def no_work() -> Iterator[None]:
     """The work functions raise WorkStarted: valid input stops where the work would begin."""
-    import bipedenv.bench
-    import bipedenv.evaluation
-    import bipedenv.sweep
-    import bipedenv.throughput
-    import bipedenv.training
 
     def refuse(*args: object, **kwargs: object) -> None:
         raise WorkStarted
 
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(bipedenv.evaluation, "evaluate", refuse)
-        mp.setattr(bipedenv.bench, "run_cells", refuse)
-        mp.setattr(bipedenv.training, "train", refuse)
-        mp.setattr(bipedenv.training, "resume", refuse)
-        mp.setattr(bipedenv.sweep, "run_sweep", refuse)
-        mp.setattr(bipedenv.training, "plot_learning_curves", refuse)
-        mp.setattr(bipedenv.throughput, "run", refuse)
-        for name in ("_record", "_walk_demo", "_models_demo"):
-            mp.setattr(cli, name, refuse)
+        for owner, name in cli.work_entry_points():
+            mp.setattr(owner, name, refuse)
         yield
 
 
