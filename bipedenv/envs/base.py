@@ -40,8 +40,6 @@ from bipedenv.validation import ArgumentTypeError, choice, flag, integer, pair, 
 __all__ = ["BipedEnv", "INITIAL_STATES", "command_bounds"]
 
 INITIAL_STATES: tuple[str, ...] = ("gait", "standing")
-_NO_PUSH_BODY = np.zeros(0, dtype=np.int64)
-_NO_PUSH_FORCE = np.zeros((0, 0, 2))
 
 
 def _has_display() -> bool:
@@ -663,13 +661,11 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         if self._step_loop is not None:
             # One compiled call for all frame_skip steps, the GIL released (bipedenv.steploop).
             impl = self._reference.controller.impl if in_loop else None
-            if pushes:
-                bodies, forces = self._push_schedule(t0)
-            else:
-                bodies, forces = _NO_PUSH_BODY, _NO_PUSH_FORCE
+            # (push bodies, per-step forces); without pushes the loop's own empty defaults
+            push_args = self._push_schedule(t0) if pushes else ()
             self._step_loop.run(model, data, impl, self.frame_skip,
                                 offset if residual else self._zero_offset, lo, hi, applied,
-                                bodies, forces)
+                                *push_args)
             if in_loop:
                 self._reference.stepped()
                 self._reference_ctrl[:] = impl.ctrl
