@@ -670,12 +670,14 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
                 self._reference.stepped()
                 self._reference_ctrl[:] = impl.ctrl
         else:
-            self._python_loop(residual, offset if residual else self._zero_offset, pushes)
+            self._python_loop(residual, offset if residual else self._zero_offset,
+                              self._push_schedule(t0) if pushes else None)
         if residual:
             cost = rewards.quadratic_cost((applied - self._ctrl_center) / self._ctrl_scale)
         return cost, self._unstable(t0)
 
-    def _python_loop(self, residual: bool, offset: np.ndarray, pushes: bool) -> None:
+    def _python_loop(self, residual: bool, offset: np.ndarray,
+                     pushes: tuple[np.ndarray, np.ndarray] | None) -> None:
         """The policy step's physics loop in Python: the reference of the "python"
         implementation (e.g. the OSC mapping), or where the compiled loop is unavailable."""
         model, data = self.model, self.data
@@ -687,8 +689,13 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         ref = self._reference_ctrl
         # This loop runs at every physics step: no allocation, one call per operation.
         for k in range(self.frame_skip):
-            if pushes:
-                self._apply_pushes()
+            if pushes is not None:  # the compiled loop's push rows, written the same way
+                bodies, forces = pushes
+                xfrc = data.xfrc_applied
+                for b, body in enumerate(bodies):
+                    xfrc[body, :] = 0.0
+                    xfrc[body, 0] += forces[k, b, 0]
+                    xfrc[body, 2] += forces[k, b, 1]
             mujoco.mj_step1(model, data)
             if in_loop:
                 # The reference runs at every physics step in both modes: its FSM phase is
@@ -701,9 +708,10 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
             self._reference_ctrl[:] = ref
 
     def _push_schedule(self, t0: float) -> tuple[np.ndarray, np.ndarray]:
-        """The push forces of each physics step of this policy step, looked up as
-        :meth:`_apply_pushes` does at every step, at the times the steps will have (MuJoCo
-        advances ``time += timestep``), so the generator draws in the same order."""
+        """The push forces of each physics step of this policy step (both physics loops apply
+        them): the generator is asked at the times the steps will have (MuJoCo advances
+        ``time += timestep``), once per step in order, so its draws are those of a per-step
+        lookup; ``info["push_force"]`` is the last step's total."""
         forces = self._push_steps
         forces[:] = 0.0
         column = self._push_column
@@ -729,17 +737,6 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         return (self._warning_count() > self._warnings0
                 or data.time < t0
                 or not math.isfinite(data.qpos.dot(data.qpos) + data.qvel.dot(data.qvel)))
-
-    def _apply_pushes(self) -> None:
-        xfrc = self.data.xfrc_applied
-        for body in self._push_body_ids.values():
-            xfrc[body, :] = 0.0
-        self._push_force[:] = 0.0
-        for push in self._pushes.active(float(self.data.time), self.np_random):
-            body = self._push_body_ids[push.body]
-            xfrc[body, 0] += push.force[0]
-            xfrc[body, 2] += push.force[1]
-            self._push_force += push.force
 
     def _warning_count(self) -> int:
         return sum(w.number for w in self._warning_stats)
