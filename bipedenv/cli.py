@@ -471,8 +471,9 @@ def _training_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--n-envs", type=int_in(1, MAX_N_ENVS), default=None,
                         help=f"parallel envs (default: the yml's n_envs; at most {MAX_N_ENVS})")
     parser.add_argument("--vec-env", choices=VEC_ENVS, default=DEFAULT_VEC_ENV,
-                        help="how the envs step: dummy (in-process, the default), subproc "
-                        "(one process each), batched (bipedenv's batched vector env)")
+                        help="how the envs step (default %(default)s): batched (bipedenv's "
+                        "batched vector env, in-process), dummy (SB3's DummyVecEnv, in-process), "
+                        "subproc (one process each)")
     parser.add_argument("--torch-threads", type=int_in(0, 256), default=1,
                         help="torch (and OMP/MKL) threads per run (default 1: fastest for "
                         "these MLPs; 0 leaves torch's default)")
