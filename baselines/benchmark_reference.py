@@ -6,19 +6,28 @@ Usage::
         --seeds 20 --seconds 30 [--steps 100] [--push thesis] [--push-sweep] [--json] \
         [--figures] [--video PATH] [--amplitude 0.03] [--param c_sw=25 ...]
 
-Each episode starts from ``set_initial_state`` of the robot's controller module, drawn with
-``numpy.random.default_rng(seed)``: mid-stride single support on a nominal gait, forward speed,
-leg angles and lengths, trunk pitch uniform in ranges around the nominal gait and Gaussian noise
-on the rates (the ranges are the module's ``InitialStateDistribution``; 5-link: speed 0.5-0.9 m/s,
-stance leg within +-0.08 rad of vertical, swing leg 0-0.3 rad behind, pitch -0.14 to -0.04 rad).
+Every episode runs through the one episode runner of ``bipedenv eval`` and ``bipedenv bench``
+(:func:`bipedenv.evaluation.run_episode`) in the env ``BTSLIPWalker-v0`` with the reference in
+the loop (a zero residual), one env step per 1 ms physics step and no reset noise
+(:data:`BENCHMARK_ENV_KWARGS`): the env's fall rule and time limit end it, and the gait
+metrics below are computed from the runner's recordings (:class:`bipedenv.evaluation.
+EpisodeRecorder`). It starts from ``set_initial_state`` of the robot's controller module, drawn
+from the reset seed (``numpy.random.default_rng(seed)``'s stream): mid-stride single support
+on a nominal gait, forward speed, leg angles and lengths, trunk pitch uniform in ranges around
+the nominal gait and Gaussian noise on the rates (the ranges are the module's
+``InitialStateDistribution``; 5-link: speed 0.5-0.9 m/s, stance leg within +-0.08 rad of
+vertical, swing leg 0-0.3 rad behind, pitch -0.14 to -0.04 rad). A random terrain ("rough") is
+drawn by the env from the same seed, as in ``eval`` and ``bench``.
 
 Metrics (per episode; "steady" = after the settling time, or the second half if it never
 settles):
 
-* success: no fall for ``--seconds`` (and at least ``--steps`` touchdowns when given; the
-  episode then ends at that touchdown). A fall is a non-foot geom on the ground, the hip below
-  half its starting height above the ground, or |trunk pitch| > 1 rad.
-* distance: hip travel (m); mean speed: steady hip travel / time.
+* success: the runner's (no fall until the time limit ``--seconds``, mean speed >= 0.2 m/s),
+  and at least ``--steps`` touchdowns when given (the episode then ends at that touchdown). A
+  fall is the env's (``info["fall"]``): a non-foot geom on the ground (``contact:<geom>``), the
+  hip height above the ground outside 0.5-1.5 x the leg length (``trunk_height``), |trunk
+  pitch| > 1 rad (``trunk_pitch``), or unstable physics (``sim_unstable``).
+* distance: the runner's hip travel (m); mean speed: steady hip travel / time.
 * settling time: the first touchdown from which every touchdown-to-touchdown difference of the
   touchdown state (pitch, pitch rate, CoM velocity, hip height, both legs' angles) stays within
   its tolerance (0.01 rad, 0.1 rad/s, 0.05 m/s, 0.005 m, 0.03 rad); reported with its step count.
@@ -36,7 +45,10 @@ Push modes: ``--push thesis``: the thesis's 5-link test, ``[5, 10] N`` on the st
 past t = 3 s) bisect the largest forward and backward horizontal trunk push (0.1 s at the
 trunk's CoM) survived for 3 s after it.
 
-``run_episode`` is importable: ``run_episode(robot, terrain, controller_factory, seed, seconds,
+The pushes act through the runner's ``before_step`` hook (the env's own schedule pushes a fixed
+body from a fixed time): at the trunk's CoM, or at the stance leg's end.
+
+``run_episode`` is importable: ``run_episode(robot, terrain, seed, seconds, mapping=...,
 push=..., steps=...) -> EpisodeResult``.
 """
 
@@ -55,41 +67,48 @@ from typing import Any
 if not os.environ.get("DISPLAY"):
     os.environ.setdefault("MUJOCO_GL", "egl")
 
-import mujoco  # noqa: E402
+import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
 from bipedenv.controllers.pushes import Push  # noqa: E402
-from bipedenv.controllers.reference import (  # noqa: E402
-    IMPLEMENTATIONS,
-    MAPPINGS,
-    ROBOTS,
-    ReferenceController,
-    default_params,
-    set_initial_state,
-)
+from bipedenv.controllers.reference import MAPPINGS, ROBOTS, default_params  # noqa: E402
 from scipy.signal import find_peaks  # noqa: E402
 
-from bipedenv.models import build_model, robot_info  # noqa: E402
-from bipedenv.physics import BipedPhysics  # noqa: E402
+from bipedenv.envs.base import BipedEnv  # noqa: E402
+from bipedenv.evaluation import (  # noqa: E402
+    GRAVITY,
+    EpisodeMetrics,
+    EpisodeRecorder,
+    make_env,
+)
+from bipedenv.evaluation import run_episode as run_episode_in  # noqa: E402
+from bipedenv.models import robot_info  # noqa: E402
+from bipedenv.policies import ReferencePolicy  # noqa: E402
 from bipedenv.terrain import TERRAINS, Terrain, ThesisSine, make_terrain, thesis_terrain  # noqa: E402
 
-__all__ = ["EpisodeResult", "Push", "make_controller_factory", "make_episode_terrain",
-           "push_sweep", "run_episode"]
-
-ControllerFactory = Callable[[mujoco.MjModel], Any]
+__all__ = ["BENCHMARK_ENV_KWARGS", "EpisodeResult", "Push", "make_benchmark_env",
+           "make_episode_terrain", "push_sweep", "run_episode"]
 
 # Touchdown-state tolerances for settling: pitch, pitch rate, CoM vx, vz, hip height, leg angles.
 _SETTLE_TOL = np.array([0.01, 0.1, 0.05, 0.05, 0.005, 0.03, 0.03])
-_FALL_PITCH = 1.0  # rad
 _MIN_STANCE_LOAD = 0.2  # share of body weight for the friction-ratio samples
 _PEAK_PROMINENCE = 0.05  # share of body weight
 _PEAK_SEPARATION = 0.3  # share of the stance duration
 _SMOOTH_S = 0.015
+# The env the benchmark runs in: the reference at every physics step (a zero residual is the
+# reference exactly), one env step per physics step so the recordings are at 1 kHz (the GRF
+# peaks, the settling touchdowns), the start state of set_initial_state alone (no reset noise).
+ENV_ID = "BTSLIPWalker-v0"
+_TIMESTEP = 1e-3  # s: the models' physics step (assets/mjcf/common.xml)
+BENCHMARK_ENV_KWARGS: dict[str, Any] = {"action_mode": "residual", "frame_skip": 1,
+                                        "reset_noise_scale": 0.0}
 
 
 # The reference benchmark's pushes (bipedenv.controllers.pushes.Push, the env's and the
 # template's class): body "trunk" (at the trunk's CoM) or "stance_foot" (at the stance leg end);
 # with phase set, a push starts at that phase of a step period after the first touchdown at or
-# after its time.
+# after its time. The env's own schedule pushes a fixed body from a fixed time, so these are
+# applied through the runner's before_step hook (xfrc_applied, which the env leaves alone when
+# it has no pushes of its own).
 PUSH_TARGETS: tuple[str, ...] = ("trunk", "stance_foot")
 
 
@@ -101,7 +120,11 @@ THESIS_PUSHES: tuple[Push, ...] = (
 
 @dataclass
 class EpisodeResult:
-    """Metrics of one episode (``None``: not measurable, e.g. never settled)."""
+    """Metrics of one episode (``None``: not measurable, e.g. never settled).
+
+    ``success``, ``time``, ``fall_reason`` and ``distance`` are the episode runner's
+    (:class:`bipedenv.evaluation.EpisodeMetrics`: success, duration, fall, distance); the rest
+    are computed from its recordings (:class:`bipedenv.evaluation.EpisodeRecorder`)."""
 
     robot: str
     seed: int
@@ -132,7 +155,9 @@ class EpisodeResult:
 def make_episode_terrain(robot: str, name: str, seed: int, amplitude: float | None = None
                          ) -> Terrain:
     """The benchmark terrain ``name`` for ``robot``: "thesis" is the thesis's sine patch (its
-    amplitude overridable), "rough" is reseeded per episode."""
+    amplitude overridable). A random kind ("rough") is returned as it is: the env draws the
+    episode's terrain from the reset seed, as in ``bipedenv eval`` and ``bench`` (``seed`` is
+    kept for the callers' signature)."""
     if name not in TERRAINS:
         raise ValueError(f"unknown terrain {name!r}; valid choices: {sorted(TERRAINS)}")
     if name == "thesis":
@@ -143,195 +168,164 @@ def make_episode_terrain(robot: str, name: str, seed: int, amplitude: float | No
                           start=base.start, length=base.length)
     if amplitude is not None:
         raise ValueError(f"--amplitude applies to the thesis terrain only, not {name!r}")
-    terrain = make_terrain(name)
-    return terrain.reseeded(seed) if terrain.is_random else terrain
+    return make_terrain(name)
 
 
-def make_controller_factory(robot: str, mapping: str = "jt", params: Any = None,
-                            implementation: str = "fast") -> ControllerFactory:
-    """A factory building the robot's ``ReferenceController`` for a compiled model."""
-    def factory(model: mujoco.MjModel) -> ReferenceController:
-        return ReferenceController(model, robot, params=params, mapping=mapping,
-                                   implementation=implementation)
-    return factory
-
-
-class _Recorder:
-    """Preallocated per-step traces."""
-
-    def __init__(self, n: int, n_act: int, n_sides: int) -> None:
-        self.n = 0
-        self.t = np.zeros(n)
-        self.hip = np.zeros((n, 2))
-        self.com = np.zeros((n, 2))
-        self.com_vel = np.zeros((n, 2))
-        self.pitch = np.zeros((n, 2))  # angle, rate
-        self.q = np.zeros((n, n_act))
-        self.qd = np.zeros((n, n_act))
-        self.tau = np.zeros((n, n_act))
-        self.grf = np.zeros((n, n_sides, 2))  # per side (x, z), summed over contact geoms
-        self.stance = np.full(n, -1, dtype=int)
-
-    def arrays(self) -> dict[str, np.ndarray]:
-        k = self.n
-        return {name: getattr(self, name)[:k] for name in
-                ("t", "hip", "com", "com_vel", "pitch", "q", "qd", "tau", "grf", "stance")}
-
-
-def run_episode(robot: str, terrain: Terrain, controller_factory: ControllerFactory, seed: int,
-                seconds: float, *, push: Sequence[Push] = (), steps: int | None = None,
-                record: bool = False, frame_callback: Callable[[mujoco.MjData], None] | None = None,
-                frame_every: int = 33) -> EpisodeResult:
-    """Run one seeded episode of ``robot`` on ``terrain`` with ``controller_factory(model)``.
-
-    ``steps``: also stop (successfully) at that many touchdowns. ``record`` keeps the per-step
-    traces in ``result.trace``. ``frame_callback(data)`` is called every ``frame_every`` steps
-    (video).
-    """
+def make_benchmark_env(robot: str, terrain: Terrain, seconds: float, *, mapping: str = "jt",
+                       params: Any = None, env_kwargs: dict[str, Any] | None = None,
+                       ) -> gym.Env:
+    """The env of a benchmark episode of ``seconds`` (:data:`BENCHMARK_ENV_KWARGS`, then
+    ``env_kwargs``)."""
     if not seconds > 0:
         raise ValueError(f"seconds must be > 0, got {seconds!r}")
-    for p in push:
-        if p.body not in PUSH_TARGETS:
-            raise ValueError(f"unknown push target {p.body!r}; valid: {list(PUSH_TARGETS)}")
-        if p.offset != 0.0:
-            raise ValueError(f"a push here acts at its target's point: offset must be 0, got {p!r}")
-    info = robot_info(robot)
-    biped = build_model(robot, terrain)
-    model = biped.model
-    data = mujoco.MjData(model)
-    physics = BipedPhysics(biped, data)
-    controller = controller_factory(model)
-    rng = np.random.default_rng(seed)
-    set_initial_state(model, data, robot, rng)
-    controller.reset()
+    kwargs: dict[str, Any] = {**BENCHMARK_ENV_KWARGS, "robot": robot, "terrain": terrain,
+                              "mapping": mapping, "reference_params": params, "pushes": []}
+    kwargs.update(env_kwargs or {})
+    dt = _TIMESTEP * int(kwargs["frame_skip"])
+    env = make_env(ENV_ID, max_episode_steps=max(1, int(round(seconds / dt))), **kwargs)
+    if env.unwrapped.dt != dt:
+        env.close()
+        raise ValueError(f"the env steps {env.unwrapped.dt} s, expected {dt} s")
+    return env
 
-    sides = info.sides
-    hip_site = model.site(info.hip_site).id
-    end_sites = [model.site(info.leg_end(s)).id for s in sides]
-    end_bodies = [int(model.site_bodyid[s]) for s in end_sites]
-    trunk = model.body(info.trunk).id
-    act_joints = info.actuated_joints
-    act_ids = [_actuator_for_joint(model, j) for j in act_joints]
-    dof_ids = [int(model.joint(j).dofadr[0]) for j in act_joints]
-    qpos_ids = [int(model.joint(j).qposadr[0]) for j in act_joints]
-    geom_side = np.array([sides.index(g.split("_", 1)[0]) for g in info.foot_geoms])
-    mass = physics.total_mass
-    weight = mass * float(-model.opt.gravity[2])
 
-    dt = float(model.opt.timestep)
-    n = int(round(seconds / dt))
-    rec = _Recorder(n, len(act_joints), len(sides))
-    hip0 = data.site_xpos[hip_site]
-    start_height = float(hip0[2] - biped.height_at(float(hip0[0])))
-    x0 = float(hip0[0])
-    touchdowns: list[tuple[float, np.ndarray]] = []
-    last_steps = 0
-    fall: str | None = None
-    push_windows = [(p, None if p.phase is not None else p.time) for p in push]
-    push_times: list[float] = []
-    force6 = np.zeros(3)
-    torque0 = np.zeros(3)
-    for i in range(n):
-        mujoco.mj_step1(model, data)
-        ctrl = controller(model, data)
-        data.ctrl[:] = ctrl
-        data.qfrc_applied[:] = 0.0
+class _PushHook:
+    """The benchmark's pushes, written into ``xfrc_applied`` before each env step.
+
+    A phase push's start is fixed once three touchdowns at or after its time are known: the
+    first of them plus ``phase`` x the mean of the last three touchdown intervals (a later
+    period when that point has passed). The runner acts before a step on what the recordings
+    hold up to the previous one, so a push at a touchdown starts on the step after it."""
+
+    def __init__(self, pushes: Sequence[Push], biped: BipedEnv, recorder: EpisodeRecorder
+                 ) -> None:
+        for p in pushes:
+            if p.body not in PUSH_TARGETS:
+                raise ValueError(f"unknown push target {p.body!r}; valid: {list(PUSH_TARGETS)}")
+            if p.offset != 0.0:
+                raise ValueError(f"a push here acts at its target's point: offset must be 0, "
+                                 f"got {p!r}")
+        model = biped.model
+        info = biped.biped.info
+        self.recorder = recorder
+        self.trunk = model.body(info.trunk).id
+        self.end_sites = [model.site(info.leg_end(s)).id for s in info.sides]
+        self.end_bodies = [int(model.site_bodyid[i]) for i in self.end_sites]
+        self.bodies = sorted({self.trunk, *self.end_bodies})
+        self.windows: list[tuple[Push, float | None]] = [
+            (p, None if p.phase is not None else p.time) for p in pushes]
+        self.push_times: list[float] = []
+
+    def __call__(self, biped: BipedEnv) -> None:
+        data = biped.data
+        xfrc = data.xfrc_applied
+        xfrc[self.bodies] = 0.0
         t = float(data.time)
-        state = controller.state
-        if state.steps != last_steps:
-            last_steps = state.steps
-            touchdowns.append((t, _touchdown_state(data, biped, hip_site, state, trunk)))
-        for j, (p, start) in enumerate(push_windows):
+        rec = self.recorder
+        touchdowns = rec.touchdown_times
+        for j, (p, start) in enumerate(self.windows):
             if start is None and p.phase is not None and touchdowns:
-                t_td = [td for td, _ in touchdowns if td >= p.time]
-                if len(t_td) >= 3:
-                    period = float(np.mean(np.diff([td for td, _ in touchdowns][-4:])))
-                    start = t_td[0] + p.phase * period
-                    # a later touchdown is used when the phase point has already passed
-                    while start < t:
+                after = [td for td in touchdowns if td >= p.time]
+                if len(after) >= 3:
+                    period = float(np.mean(np.diff(touchdowns[-4:])))
+                    start = after[0] + p.phase * period
+                    # a later period when the point has passed by the latest touchdown
+                    while start < touchdowns[-1]:
                         start += period
-                    push_windows[j] = (p, start)
-            if start is not None and start <= t < start + p.duration:
-                if not push_times or push_times[-1] != start:
-                    push_times.append(start)
-                force6[:] = (p.force[0], 0.0, p.force[1])
-                if p.body == "trunk":
-                    point = data.xipos[trunk]
-                    body = trunk
-                else:
-                    side = sides.index(state.stance) if state.stance in sides else 0
-                    point = data.site_xpos[end_sites[side]]
-                    body = end_bodies[side]
-                mujoco.mj_applyFT(model, data, force6, torque0, point, body, data.qfrc_applied)
-        mujoco.mj_step2(model, data)
+                    start = max(start, t)
+                    self.windows[j] = (p, start)
+            if start is None or not start <= t < start + p.duration:
+                continue
+            if not self.push_times or self.push_times[-1] != start:
+                self.push_times.append(start)
+            force = np.array([p.force[0], 0.0, p.force[1]])
+            if p.body == "trunk":
+                body = self.trunk
+                arm = np.zeros(3)  # xfrc_applied acts at the body's CoM, the trunk's point
+            else:
+                side = rec.stance if rec.stance >= 0 else 0
+                body = self.end_bodies[side]
+                # at the leg end: the force plus its moment about the body's CoM
+                arm = data.site_xpos[self.end_sites[side]] - data.xipos[body]
+            xfrc[body, :3] += force
+            xfrc[body, 3:] += np.cross(arm, force)
 
-        k = rec.n
-        rec.t[k] = data.time
-        hip = data.site_xpos[hip_site]
-        rec.hip[k] = hip[0], hip[2]
-        rec.com[k] = data.subtree_com[trunk][[0, 2]]
-        rec.com_vel[k] = state.com_vx, state.com_vz
-        rec.pitch[k] = physics.pitch, physics.pitch_rate
-        rec.q[k] = data.qpos[qpos_ids]
-        rec.qd[k] = data.qvel[dof_ids]
-        rec.tau[k] = data.actuator_force[act_ids]
-        forces = physics.foot_forces()
-        grf = rec.grf[k]
-        grf[:] = 0.0
-        np.add.at(grf, geom_side, forces)
-        rec.stance[k] = sides.index(state.stance) if state.stance in sides else -1
-        rec.n += 1
-        if frame_callback is not None and i % frame_every == 0:
-            frame_callback(data)
 
-        fall = _fall(physics, biped, hip, start_height)
-        if fall is not None:
-            break
-        if steps is not None and state.steps >= steps:
-            break
+def run_episode(robot: str, terrain: Terrain, seed: int, seconds: float, *,
+                mapping: str = "jt", params: Any = None, push: Sequence[Push] = (),
+                steps: int | None = None, record: bool = False,
+                env_kwargs: dict[str, Any] | None = None,
+                on_frame: Callable[[np.ndarray], None] | None = None,
+                frame_every: int = 33) -> EpisodeResult:
+    """Run one seeded benchmark episode of ``robot`` on ``terrain`` through the episode runner
+    of ``bipedenv eval`` / ``bench`` (:func:`bipedenv.evaluation.run_episode`: the env's fall
+    rule and episode end) and compute the gait metrics from its recordings.
 
-    tr = rec.arrays()
-    success = fall is None and (steps is None or controller.state.steps >= steps)
-    result = _metrics(robot, seed, success, fall, tr, touchdowns, x0, info, weight, mass,
-                      controller.state.steps, dt)
-    result.push_times = push_times
+    ``steps``: also stop at that many touchdowns (success needs them). ``record`` keeps the
+    recordings in ``result.trace``. ``env_kwargs`` override :data:`BENCHMARK_ENV_KWARGS`.
+    ``on_frame(rgb)`` gets a rendered frame every ``frame_every`` steps (video; the env is
+    then made with ``render_mode="rgb_array"``).
+    """
+    kwargs = dict(env_kwargs or {})
+    if on_frame is not None:
+        kwargs.update(render_mode="rgb_array", width=640, height=480)
+    env = make_benchmark_env(robot, terrain, seconds, mapping=mapping, params=params,
+                             env_kwargs=kwargs)
+    try:
+        biped: BipedEnv = env.unwrapped
+        recorder = EpisodeRecorder(env)
+        pushes = _PushHook(push, biped, recorder)
+        count = [0]
+
+        def frame(info: dict[str, Any]) -> None:
+            if on_frame is not None and count[0] % frame_every == 0:
+                on_frame(env.render())
+            count[0] += 1
+
+        def reached(info: dict[str, Any]) -> bool:
+            return steps is not None and len(recorder.touchdown_times) >= steps
+
+        metrics = run_episode_in(env, ReferencePolicy(env), seed, recorder=recorder,
+                                 before_step=pushes if push else None,
+                                 stop=reached if steps is not None else None,
+                                 on_step=frame if on_frame is not None else None)
+        tr = recorder.arrays()
+        touchdowns = _touchdown_states(tr, recorder, biped.biped.height_at)
+        weight = biped.physics.total_mass * GRAVITY
+    finally:
+        env.close()
+    n_td = len(touchdowns)
+    success = metrics.success and (steps is None or n_td >= steps)
+    fall = None if metrics.fall == "none" else metrics.fall
+    result = _metrics(robot, seed, success, fall, tr, touchdowns, metrics, biped.biped.info,
+                      weight, n_td, biped.dt)
+    result.push_times = pushes.push_times
     if record:
         result.trace = tr
         result.trace["touchdown_t"] = np.array([td for td, _ in touchdowns])
     return result
 
 
-def _actuator_for_joint(model: mujoco.MjModel, joint: str) -> int:
-    jid = model.joint(joint).id
-    for a in range(model.nu):
-        if int(model.actuator_trnid[a, 0]) == jid:
-            return a
-    raise ValueError(f"no actuator drives joint {joint!r}")
-
-
-def _touchdown_state(data: mujoco.MjData, biped: Any, hip_site: int, state: Any, trunk: int
-                     ) -> np.ndarray:
-    hip = data.site_xpos[hip_site]
-    legs = state.legs
-    stance = state.stance
-    others = [s for s in legs if s != stance]
-    lead = legs[stance].angle if stance in legs else math.nan
-    trail = legs[others[0]].angle if others else math.nan
-    height = float(hip[2] - biped.height_at(float(hip[0])))
-    return np.array([state.pitch, state.pitch_rate, state.com_vx, state.com_vz, height,
-                     lead, trail])
-
-
-def _fall(physics: BipedPhysics, biped: Any, hip: np.ndarray, start_height: float) -> str | None:
-    geom = physics.non_foot_ground_contact()
-    if geom is not None:
-        return f"{geom} touched the ground"
-    height = float(hip[2] - biped.height_at(float(hip[0])))
-    if height < 0.5 * start_height:
-        return f"hip height {height:.3f} m below half its start"
-    if abs(physics.pitch) > _FALL_PITCH:
-        return f"trunk pitch {physics.pitch:.2f} rad"
-    return None
+def _touchdown_states(tr: dict[str, np.ndarray], recorder: EpisodeRecorder,
+                      height_at: Callable[[Any], Any]) -> list[tuple[float, np.ndarray]]:
+    """(time, state) of each touchdown, from the recordings of the step that counted it: the
+    controller's pitch, pitch rate and CoM velocity, the hip height above the ground, the
+    stance (leading) and the other leg's angle."""
+    counts = tr["touchdowns"]
+    rows = np.flatnonzero(np.diff(counts, prepend=0) != 0)
+    out = []
+    for t, k in zip(recorder.touchdown_times, rows, strict=True):
+        stance = int(tr["stance"][k])
+        angles = tr["leg_angle"][k]
+        lead = angles[stance] if stance >= 0 else math.nan
+        others = [a for i, a in enumerate(angles) if i != stance]
+        trail = others[0] if others else math.nan
+        hip_x, hip_z = tr["hip"][k]
+        height = float(hip_z - height_at(float(hip_x)))
+        pitch, rate = tr["ref_pitch"][k]
+        vx, vz = tr["ref_com_vel"][k]
+        out.append((t, np.array([pitch, rate, vx, vz, height, lead, trail])))
+    return out
 
 
 def _settling(touchdowns: list[tuple[float, np.ndarray]]) -> tuple[int | None, float | None]:
@@ -349,11 +343,11 @@ def _settling(touchdowns: list[tuple[float, np.ndarray]]) -> tuple[int | None, f
 
 
 def _metrics(robot: str, seed: int, success: bool, fall: str | None, tr: dict[str, np.ndarray],
-             touchdowns: list[tuple[float, np.ndarray]], x0: float, info: Any, weight: float,
-             mass: float, steps: int, dt: float) -> EpisodeResult:
+             touchdowns: list[tuple[float, np.ndarray]], metrics: EpisodeMetrics, info: Any,
+             weight: float, steps: int, dt: float) -> EpisodeResult:
     t = tr["t"]
-    duration = float(t[-1]) if t.size else 0.0
-    distance = float(tr["hip"][-1, 0] - x0) if t.size else 0.0
+    duration = metrics.duration
+    distance = metrics.distance
     settle_idx, settle_t = _settling(touchdowns)
     t_from = settle_t if settle_t is not None else 0.5 * duration
     steady = t >= t_from
@@ -420,10 +414,10 @@ def _double_peak_share(grf: np.ndarray, dt: float, weight: float) -> float | Non
     return doubles / total if total else None
 
 
-def push_sweep(robot: str, terrain: Terrain, controller_factory: ControllerFactory, seed: int,
-               *, phases: Sequence[float] = (0.0, 0.25, 0.5, 0.75), duration: float = 0.1,
-               after: float = 3.0, survive: float = 3.0, max_force: float = 400.0,
-               iterations: int = 7) -> dict[str, dict[float, float]]:
+def push_sweep(robot: str, terrain: Terrain, seed: int, *, mapping: str = "jt",
+               params: Any = None, phases: Sequence[float] = (0.0, 0.25, 0.5, 0.75),
+               duration: float = 0.1, after: float = 3.0, survive: float = 3.0,
+               max_force: float = 400.0, iterations: int = 7) -> dict[str, dict[float, float]]:
     """Largest forward/backward horizontal trunk push (N, ``duration`` s) survived per phase."""
     out: dict[str, dict[float, float]] = {"forward": {}, "backward": {}}
     for direction, sign in (("forward", 1.0), ("backward", -1.0)):
@@ -432,8 +426,8 @@ def push_sweep(robot: str, terrain: Terrain, controller_factory: ControllerFacto
             for _ in range(iterations):
                 mid = 0.5 * (lo + hi)
                 push = Push(after, (sign * mid, 0.0), duration, phase=phase)
-                res = run_episode(robot, terrain, controller_factory, seed,
-                                  after + 1.0 + survive, push=(push,))
+                res = run_episode(robot, terrain, seed, after + 1.0 + survive, mapping=mapping,
+                                  params=params, push=(push,))
                 if res.success and res.push_times:
                     lo = mid
                 else:
@@ -542,43 +536,21 @@ def _save(fig: Any, path: Path) -> Path:
     return path
 
 
-class _VideoWriter:
-    def __init__(self, model: mujoco.MjModel, path: Path, fps: int) -> None:
-        import imageio
+def record_video(robot: str, terrain: Terrain, seed: int, seconds: float, path: Path, *,
+                 mapping: str = "jt", params: Any = None, push: Sequence[Push] = ()
+                 ) -> EpisodeResult:
+    """Run one episode and write it as an mp4 (30 fps) from the env's tracking camera."""
+    import imageio
 
-        self.renderer = mujoco.Renderer(model, 480, 640)
-        self.writer = imageio.get_writer(str(path), fps=fps)
-        self.camera = model.camera("track").id
-
-    def __call__(self, data: mujoco.MjData) -> None:
-        self.renderer.update_scene(data, camera=self.camera)
-        self.writer.append_data(self.renderer.render())
-
-    def close(self) -> None:
-        self.writer.close()
-        self.renderer.close()
-
-
-def record_video(robot: str, terrain: Terrain, controller_factory: ControllerFactory, seed: int,
-                 seconds: float, path: Path, push: Sequence[Push] = ()) -> EpisodeResult:
-    """Run one episode and write it as an mp4 (30 fps) from the tracking camera."""
     fps = 30
-    holder: dict[str, _VideoWriter] = {}
-
-    def factory(model: mujoco.MjModel) -> Any:
-        holder["video"] = _VideoWriter(model, path, fps)
-        return controller_factory(model)
-
-    def frame(data: mujoco.MjData) -> None:
-        holder["video"](data)
-
     path.parent.mkdir(parents=True, exist_ok=True)
+    writer = imageio.get_writer(str(path), fps=fps)
     try:
-        return run_episode(robot, terrain, factory, seed, seconds, push=push,
-                           frame_callback=frame, frame_every=int(round(1.0 / (fps * 1e-3))))
+        return run_episode(robot, terrain, seed, seconds, mapping=mapping, params=params,
+                           push=push, on_frame=writer.append_data,
+                           frame_every=int(round(1.0 / (fps * _TIMESTEP))))
     finally:
-        if "video" in holder:
-            holder["video"].close()
+        writer.close()
 
 
 # --- CLI ----------------------------------------------------------------------------------------
@@ -686,8 +658,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--robot", choices=ROBOTS, default="five_link")
     parser.add_argument("--terrain", choices=sorted(TERRAINS), default="flat")
     parser.add_argument("--mapping", choices=MAPPINGS, default="jt")
-    parser.add_argument("--implementation", choices=IMPLEMENTATIONS, default="fast",
-                        help="numba kernel or the scalar-Python reference of the same laws")
     parser.add_argument("--seeds", type=int, default=5, help="episodes, seeds 0..N-1")
     parser.add_argument("--seconds", type=float, default=20.0)
     parser.add_argument("--steps", type=int, default=None, help="stop at N touchdowns")
@@ -709,14 +679,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         params = _parse_params(args.robot, args.param) if args.param else None
     except ValueError as err:
         parser.error(str(err))
-    factory = make_controller_factory(args.robot, args.mapping, params, args.implementation)
+    ref = {"mapping": args.mapping, "params": params}
     pushes = THESIS_PUSHES if args.push == "thesis" else ()
 
     results = []
     for seed in range(args.seeds):
         terrain = make_episode_terrain(args.robot, args.terrain, seed, args.amplitude)
         record = args.figures and seed == 0
-        res = run_episode(args.robot, terrain, factory, seed, args.seconds, push=pushes,
+        res = run_episode(args.robot, terrain, seed, args.seconds, **ref, push=pushes,
                           steps=args.steps, record=record)
         results.append(res)
         if record:
@@ -730,10 +700,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                               "summary": summary, "episodes": [r.summary() for r in results]}
     if args.push_sweep:
         terrain = make_episode_terrain(args.robot, args.terrain, 0, args.amplitude)
-        output["push_sweep"] = push_sweep(args.robot, terrain, factory, 0)
+        output["push_sweep"] = push_sweep(args.robot, terrain, 0, **ref)
     if args.video is not None:
         terrain = make_episode_terrain(args.robot, args.terrain, 0, args.amplitude)
-        record_video(args.robot, terrain, factory, 0, args.seconds, args.video, pushes)
+        record_video(args.robot, terrain, 0, args.seconds, args.video, **ref, push=pushes)
         print(f"wrote {args.video}", file=sys.stderr)
     if args.json:
         print(json.dumps(output, indent=1, default=float))

@@ -4,7 +4,11 @@ A *policy* is anything with SB3's ``predict(obs, state=None, episode_start=None,
 deterministic=True) -> (action, state)``: :class:`bipedenv.policies.ReferencePolicy`, an SB3
 model, or an SB3 model behind its saved observation normalisation (:class:`NormalizedPolicy`).
 :func:`run_episode` plays one seeded episode and returns its :class:`EpisodeMetrics`;
-:func:`evaluate` plays several; :func:`summarize` aggregates them.
+:func:`evaluate` plays several; :func:`summarize` aggregates them. It is the one episode runner
+of ``bipedenv eval``, ``bipedenv bench`` and ``baselines/benchmark_reference.py``: an episode
+ends where the env ends it (its fall rule, ``info["fall"]``, and its time limit), and an
+:class:`EpisodeRecorder` keeps the per-step signals that the reference benchmark's gait
+metrics are computed from.
 
 Metrics of an episode:
 
@@ -41,6 +45,7 @@ from bipedenv.envs.base import BipedEnv
 __all__ = [
     "DEFAULT_ENV_ID",
     "EpisodeMetrics",
+    "EpisodeRecorder",
     "NormalizedPolicy",
     "Policy",
     "PRETRAINED",
@@ -268,14 +273,128 @@ def _biped(env: gym.Env) -> BipedEnv:
     return unwrapped
 
 
+class EpisodeRecorder:
+    """The per-env-step signals of one episode, for metrics beyond :class:`EpisodeMetrics`
+    (the reference benchmark's settling, torque bands, friction ratio, GRF peaks).
+
+    Pass it to :func:`run_episode` (``recorder=``); :meth:`arrays` then holds one row per env
+    step, read after the step from the same MuJoCo data the env and its controller use:
+
+    - ``t`` (s); ``hip`` (x, z) of the hip site; ``com`` (x, z) of the whole robot;
+      ``pitch`` (angle, rate) of the trunk;
+    - ``q``, ``qd``, ``tau``: angle, rate and actuator force of each actuated joint
+      (``info.actuated_joints`` order);
+    - ``grf``: per side (``info.sides``), the (x, z) ground force summed over its foot contact
+      geoms (decoded from the contacts: shin contacts are not in it);
+    - from the reference controller's logged state (when it runs in the loop; -1 / NaN
+      otherwise): ``stance`` (side index, -1 for none), ``touchdowns`` (its step count),
+      ``ref_com_vel`` (its CoM velocity estimate), ``ref_pitch`` (its pitch and rate),
+      ``leg_angle`` (each side's virtual-leg angle).
+
+    As it goes, :attr:`touchdown_times` lists the start time of each step in which the
+    controller counted a touchdown (``t[k - 1]``, ``t0`` at reset for row 0: the controller
+    ran at that time) and :attr:`stance` is the latest stance side index.
+    """
+
+    def __init__(self, env: gym.Env) -> None:
+        biped = _biped(env)
+        self._biped = biped
+        model = biped.model
+        info = biped.biped.info
+        self.sides: tuple[str, ...] = tuple(info.sides)
+        self.joints: tuple[str, ...] = tuple(info.actuated_joints)
+        jids = [model.joint(j).id for j in self.joints]
+        trn = [int(model.actuator_trnid[a, 0]) for a in range(model.nu)]
+        missing = [j for j, jid in zip(self.joints, jids, strict=True) if jid not in trn]
+        if missing:
+            raise ValueError(f"no actuator drives joint(s) {missing}")
+        self._act = np.array([trn.index(jid) for jid in jids], dtype=int)
+        # foot contact geom -> its side ("left_foot" -> left): the per-side GRF sum
+        self._geom_side = np.array([self.sides.index(g.split("_", 1)[0])
+                                    for g in info.foot_geoms], dtype=int)
+        self.t0 = 0.0
+        self.touchdown_times: list[float] = []
+        self.stance = -1
+        self._t_prev = 0.0
+        self._touchdowns = 0
+        self._rows: list[tuple[Any, ...]] = []
+
+    def start(self, info: Mapping[str, Any]) -> None:
+        """A new episode (called by :func:`run_episode` after the reset)."""
+        self.t0 = self._t_prev = float(info["time"])
+        self.touchdown_times = []
+        self.stance = -1
+        self._touchdowns = 0
+        self._rows = []
+
+    def record(self, info: Mapping[str, Any]) -> None:
+        """One row, after an env step."""
+        biped = self._biped
+        phys, data = biped.physics, biped.data
+        grf = np.zeros((len(self.sides), 2))
+        np.add.at(grf, self._geom_side, phys.foot_forces())
+        hip = phys.hip_position()
+        n = len(self.sides)
+        if biped.reference_in_loop:
+            # the controller's logged state after its latest call (within this step)
+            st = biped._reference.controller.state
+            stance = self.sides.index(st.stance) if st.stance in self.sides else -1
+            legs = st.legs
+            angles = [legs[s].angle if s in legs else math.nan for s in self.sides]
+            ref = (stance, int(st.steps), (st.com_vx, st.com_vz), (st.pitch, st.pitch_rate),
+                   angles)
+        else:
+            ref = (-1, 0, (math.nan, math.nan), (math.nan, math.nan), [math.nan] * n)
+        if ref[1] != self._touchdowns:
+            self._touchdowns = ref[1]
+            self.touchdown_times.append(self._t_prev)
+        self.stance = ref[0]
+        t = float(info["time"])
+        self._t_prev = t
+        self._rows.append((t, hip, phys.com(), (phys.pitch, phys.pitch_rate),
+                           data.qpos[phys.joint_qpos].copy(), data.qvel[phys.joint_dof].copy(),
+                           data.actuator_force[self._act].copy(), grf, *ref))
+
+    def __len__(self) -> int:
+        return len(self._rows)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The rows as arrays, one per signal (see the class docstring)."""
+        names = ("t", "hip", "com", "pitch", "q", "qd", "tau", "grf", "stance", "touchdowns",
+                 "ref_com_vel", "ref_pitch", "leg_angle")
+        nj, ns = len(self.joints), len(self.sides)
+        shapes = {"t": (), "hip": (2,), "com": (2,), "pitch": (2,), "q": (nj,), "qd": (nj,),
+                  "tau": (nj,), "grf": (ns, 2), "stance": (), "touchdowns": (),
+                  "ref_com_vel": (2,), "ref_pitch": (2,), "leg_angle": (ns,)}
+        out: dict[str, np.ndarray] = {}
+        for i, name in enumerate(names):
+            dtype = int if name in ("stance", "touchdowns") else float
+            values = [row[i] for row in self._rows]
+            out[name] = (np.array(values, dtype=dtype) if values
+                         else np.zeros((0, *shapes[name]), dtype=dtype))
+        return out
+
+
 def run_episode(env: gym.Env, policy: Policy, seed: int, *, min_speed: float = MIN_SPEED,
                 deterministic: bool = True,
-                on_step: Callable[[dict[str, Any]], None] | None = None) -> EpisodeMetrics:
+                on_step: Callable[[dict[str, Any]], None] | None = None,
+                recorder: EpisodeRecorder | None = None,
+                before_step: Callable[[BipedEnv], None] | None = None,
+                stop: Callable[[dict[str, Any]], bool] | None = None) -> EpisodeMetrics:
     """Play one episode from ``env.reset(seed=seed)`` to its end; ``on_step(info)`` sees every
-    step's info (figures, traces)."""
+    step's info (figures, traces), ``recorder`` keeps its signals.
+
+    The env ends the episode: a fall (its ``info["fall"]``) terminates it, its time limit or
+    the terrain's end truncates it. ``before_step(env)`` runs before every env step (the
+    reference benchmark's perturbations that the env's push schedule cannot express: on the
+    stance foot, at a gait phase). ``stop(info)`` True ends the episode after that step like a
+    time limit (the reference benchmark's "N touchdowns").
+    """
     biped = _biped(env)
     obs, info = env.reset(seed=int(seed))
     x0, t0 = float(info["x_position"]), float(info["time"])
+    if recorder is not None:
+        recorder.start(info)
     data = biped.data
     work = 0.0
     total = 0.0
@@ -288,14 +407,20 @@ def run_episode(env: gym.Env, policy: Policy, seed: int, *, min_speed: float = M
         action, state = policy.predict(obs, state=state, episode_start=episode_start,
                                        deterministic=deterministic)
         episode_start = np.zeros((1,), dtype=bool)
+        if before_step is not None:
+            before_step(biped)
         obs, reward, terminated, truncated, info = env.step(action)
         steps += 1
         total += float(reward)
         work += float(np.sum(np.abs(data.actuator_force * data.actuator_velocity))) * biped.dt
+        if recorder is not None:
+            recorder.record(info)
         if on_step is not None:
             on_step(info)
         if terminated:
             fall = str(info.get("fall") or "terminated")
+        elif stop is not None and not truncated and stop(info):
+            truncated = True
     distance = float(info["x_position"]) - x0
     duration = float(info["time"]) - t0
     speed = distance / duration if duration > 0 else 0.0

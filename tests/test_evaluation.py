@@ -10,6 +10,7 @@ import pytest
 
 from bipedenv.evaluation import (
     EpisodeMetrics,
+    EpisodeRecorder,
     evaluate,
     load_policy,
     make_env,
@@ -150,3 +151,46 @@ def test_normalizer_next_to_final_best_and_checkpoint_models(tmp_path) -> None:
     assert (normalizer_path(tmp_path / "rl_model_100_steps.zip")
             == tmp_path / "rl_model_vecnormalize_100_steps.pkl")
     assert normalizer_path(tmp_path / "sub" / "model.zip") is None
+
+
+def test_recorder_keeps_one_row_per_step_from_the_envs_data() -> None:
+    """EpisodeRecorder: a row per env step, the same time and hip as the env's info, the
+    controller's touchdowns at the step that counted them."""
+    env = make_env(FLAT, max_episode_steps=120, frame_skip=1)
+    times: list[float] = []
+    hips: list[float] = []
+
+    def info_seen(info: dict) -> None:
+        times.append(float(info["time"]))
+        hips.append(float(env.unwrapped.physics.hip_position()[0]))
+
+    try:
+        recorder = EpisodeRecorder(env)
+        r = run_episode(env, load_policy("reference", env), seed=2, recorder=recorder,
+                        on_step=info_seen)
+    finally:
+        env.close()
+    tr = recorder.arrays()
+    assert len(recorder) == r.steps == 120
+    np.testing.assert_array_equal(tr["t"], times)
+    np.testing.assert_array_equal(tr["hip"][:, 0], hips)
+    assert tr["q"].shape == tr["tau"].shape == (120, 6) and tr["grf"].shape == (120, 2, 2)
+    rows = np.flatnonzero(np.diff(tr["touchdowns"], prepend=0))
+    starts = np.concatenate([[recorder.t0], tr["t"][:-1]])
+    np.testing.assert_array_equal(recorder.touchdown_times, starts[rows])
+    assert set(tr["stance"]) <= {-1, 0, 1}
+
+
+def test_before_step_runs_before_every_step_and_stop_truncates() -> None:
+    env = make_env(FLAT, max_episode_steps=300)
+    seen: list[float] = []
+    try:
+        policy = load_policy("reference", env)
+        r = run_episode(env, policy, seed=0,
+                        before_step=lambda biped: seen.append(float(biped.data.time)),
+                        stop=lambda info: info["time"] >= 0.5 - 1e-9)
+    finally:
+        env.close()
+    assert r.steps == len(seen) == 50 and seen[0] == 0.0
+    assert r.duration == pytest.approx(0.5) and r.fall == "none"
+    assert r.success  # a stop is a truncation: walked, no fall
