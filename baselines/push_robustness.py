@@ -22,18 +22,21 @@ reference); ">=" marks a policy that survives the largest grid impulse (a lower 
 
 Outputs: a heatmap figure (rows: directions; columns: policies; x: phase, y: impulse,
 colour: survival fraction), a JSON with every episode, and the table on stdout.
-Episodes run in batches of ``--batch`` single envs stepped in turn with one policy call per
-batch step (one core: the policy's per-call overhead is shared).
+Cost: the pushed episodes of a seed start from copies (``copy.deepcopy``, which continues an
+episode exactly) of one unpushed rollout taken just before each push, so the common prefix
+is simulated once; they run in batches of ``--batch`` envs stepped in turn with one policy
+call per batch step (one core: the policy's per-call overhead is shared).
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import math
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -128,14 +131,15 @@ def make_push(time_s: float, impulse: float, direction: str, duration: float) ->
                 duration=duration, body="trunk")
 
 
-# --- batched rollouts ------------------------------------------------------------------------
+# --- rollouts --------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Job:
-    """One episode: a seed, its explicit pushes, an optional step limit."""
+    """One episode: a seed, its explicit pushes, and optionally a time (s) at which it stops
+    (counted as survived); without it the task's step limit ends it."""
 
     seed: int
     pushes: tuple[Push, ...] = ()
-    max_steps: int | None = None
+    until: float | None = None
 
 
 @dataclass(frozen=True)
@@ -147,8 +151,17 @@ class Outcome:
     touchdowns: tuple[float, ...]
 
 
+def set_pushes(env: Any, pushes: Sequence[Push]) -> None:
+    """Replace the explicit pushes of ``env``'s episode in place (a snapshot copy's: the env
+    has no setter, so through the episode state that its pickling exposes; the push body,
+    the trunk, is the task's random-push body, already set up at construction)."""
+    generator = env.unwrapped.__getstate__()["episode"]["pushes"]
+    generator.schedule = tuple(pushes)
+
+
 class PolicyRunner:
-    """Plays jobs of one policy on one push task, ``batch`` envs at a time."""
+    """Plays episodes of one policy on one push task, ``batch`` envs at a time (one policy
+    call per batch step)."""
 
     def __init__(self, env_id: str, spec: str, batch: int = 16) -> None:
         trained_id, trained = policy_env_kwargs(spec)
@@ -162,18 +175,10 @@ class PolicyRunner:
         # The run's own kwargs (action mode, terrain scan, ...), the task's random pushes off.
         self.kwargs = {**trained, "push_rate": 0.0}
         self._model: Policy | None = None
-        probe = self.make_env(Job(0))
-        self.dt = float(probe.unwrapped.dt)  # the policy step (frame_skip may be the run's)
-        probe.close()
-
-    def steps_until(self, t: float) -> int:
-        """An episode step limit that runs to time ``t`` (s)."""
-        return int(math.ceil(t / self.dt - 1e-9))
 
     def make_env(self, job: Job) -> Any:
         """The env of ``job``: the policy's run kwargs, the task's random pushes off."""
-        return make_env(self.env_id, max_episode_steps=job.max_steps,
-                        **{**self.kwargs, "pushes": list(job.pushes)})
+        return make_env(self.env_id, **{**self.kwargs, "pushes": list(job.pushes)})
 
     def _policy(self, env: Any) -> Policy:
         if self.spec == REFERENCE:
@@ -182,42 +187,92 @@ class PolicyRunner:
             self._model = load_policy(self.spec, env)
         return self._model
 
+    def _act(self, envs: Sequence[Any], policies: Sequence[Policy],
+             obs: Sequence[np.ndarray]) -> list[np.ndarray]:
+        if self.spec == REFERENCE:
+            return [p.predict(o, deterministic=True)[0] for p, o in zip(policies, obs,
+                                                                         strict=True)]
+        return list(policies[0].predict(np.stack(obs), deterministic=True)[0])  # one call
+
     def run(self, jobs: Sequence[Job], progress: str | None = None) -> list[Outcome]:
-        outcomes: list[Outcome | None] = [None] * len(jobs)
-        pending = list(range(len(jobs)))[::-1]
+        """Each job from its own reset."""
+        def start(job: Job) -> tuple[Any, np.ndarray]:
+            env = self.make_env(job)
+            return env, env.reset(seed=int(job.seed))[0]
+
+        return self._play([(lambda j=j: start(j)) for j in jobs], [j.until for j in jobs],
+                          progress)
+
+    def run_pushes(self, seed: int, pushes: Sequence[Push], until: Sequence[float | None],
+                   progress: str | None = None) -> list[Outcome]:
+        """One episode per push on ``seed``, each from a copy of one unpushed rollout taken
+        just before the policy step in which its push starts: the same episode as a fresh
+        reset with that push (deterministic env; tested), without replaying the prefix."""
+        env = self.make_env(Job(seed))
+        obs = env.reset(seed=int(seed))[0]
+        policy = self._policy(env)
+        dt = float(env.unwrapped.dt)  # the policy step (the run's frame_skip)
+        snapshots: dict[float, tuple[Any, np.ndarray]] = {}
+        t = 0.0
+        for tp in sorted({p.time for p in pushes}):
+            # A step started at t covers [t, t + dt): stop before the one the push falls in
+            # (the margin makes a push on a step boundary snapshot one step early: still exact).
+            while t + dt < tp - 1e-6:
+                obs, _, terminated, truncated, info = env.step(
+                    self._act([env], [policy], [obs])[0])
+                t = float(info["time"])
+                if terminated or truncated:
+                    raise RuntimeError(f"seed {seed}: the unpushed rollout ended at {t:.2f} s "
+                                       f"before a push at {tp:.2f} s: is the env deterministic?")
+            snapshots[tp] = (copy.deepcopy(env), obs.copy())
+        env.close()
+
+        def start(push: Push) -> tuple[Any, np.ndarray]:
+            snap, snap_obs = snapshots[push.time]
+            child = copy.deepcopy(snap)
+            set_pushes(child, (push,))
+            return child, snap_obs.copy()
+
+        try:
+            return self._play([(lambda p=p: start(p)) for p in pushes], until, progress)
+        finally:
+            for snap, _ in snapshots.values():
+                snap.close()
+
+    def _play(self, starts: Sequence[Callable[[], tuple[Any, np.ndarray]]],
+              until: Sequence[float | None], progress: str | None) -> list[Outcome]:
+        outcomes: list[Outcome | None] = [None] * len(starts)
+        pending = list(range(len(starts)))[::-1]
         live: list[dict[str, Any]] = []
         done = 0
         t_start = time.perf_counter()
         while pending or live:
             while pending and len(live) < self.batch:
                 i = pending.pop()
-                env = self.make_env(jobs[i])
-                obs, info = env.reset(seed=int(jobs[i].seed))
+                env, obs = starts[i]()
                 tracker = TouchdownTracker(self.robot, len(env.unwrapped.biped.info.sides))
                 live.append({"i": i, "env": env, "obs": obs, "policy": self._policy(env),
-                             "tracker": tracker})
-            if self.spec == REFERENCE:
-                actions = [s["policy"].predict(s["obs"], deterministic=True)[0] for s in live]
-            else:  # one call for the batch
-                batch_obs = np.stack([s["obs"] for s in live])
-                actions = list(self._policy(live[0]["env"]).predict(
-                    batch_obs, deterministic=True)[0])
+                             "tracker": tracker, "steps": 0})
+            actions = self._act([s["env"] for s in live], [s["policy"] for s in live],
+                                [s["obs"] for s in live])
             still = []
             for slot, action in zip(live, actions, strict=True):
                 env = slot["env"]
                 obs, _, terminated, truncated, info = env.step(action)
                 slot["obs"] = obs
                 slot["tracker"].update(info)
-                slot["steps"] = slot.get("steps", 0) + 1
-                if terminated or truncated:
+                slot["steps"] += 1
+                t = float(info["time"])
+                stop = until[slot["i"]]
+                if terminated or truncated or (stop is not None and t >= stop - 1e-9):
                     outcomes[slot["i"]] = Outcome(
                         fell=bool(terminated), fall=str(info.get("fall") or "none"),
-                        end_time=float(info["time"]), steps=slot["steps"],
+                        end_time=t, steps=slot["steps"],
                         touchdowns=tuple(slot["tracker"].times))
                     env.close()
                     done += 1
-                    if progress and (done % 50 == 0 or done == len(jobs)):
-                        print(f"  {progress}: {done}/{len(jobs)} episodes "
+                    if progress and (done % 40 == 0 or done == len(starts)):
+                        print(f"  {progress}: {done}/{len(starts)} episodes "
                               f"({time.perf_counter() - t_start:.0f} s)", flush=True)
                 else:
                     still.append(slot)
@@ -244,33 +299,30 @@ def measure(env_id: str, spec: str, grid: Grid, batch: int = 16,
     name = label or spec
     t0 = time.perf_counter()
     # With a horizon the unpushed rollout too stops early, after room for the step to push.
-    base_steps = (None if grid.horizon is None else
-                  runner.steps_until(grid.start_after + BASELINE_MARGIN + grid.horizon))
-    base = runner.run([Job(s, (), base_steps) for s in grid.seeds])
+    base_until = (None if grid.horizon is None
+                  else grid.start_after + BASELINE_MARGIN + grid.horizon)
+    base = runner.run([Job(s, (), base_until) for s in grid.seeds])
     baseline = []
-    windows: dict[int, tuple[float, float] | None] = {}
+    by_key: dict[tuple[int, str, float, float], tuple[float, Outcome]] = {}
     for seed, out in zip(grid.seeds, base, strict=True):
-        windows[seed] = step_window(out.touchdowns, grid.start_after)
+        window = step_window(out.touchdowns, grid.start_after)
         baseline.append({"seed": seed, "fell": out.fell, "fall": out.fall,
-                         "end_time": out.end_time, "window": windows[seed],
+                         "end_time": out.end_time, "window": window,
                          "touchdowns": list(out.touchdowns)})
-    keys, jobs = [], []
-    for seed in grid.seeds:
-        window = windows[seed]
         if window is None:
             continue  # no full step after start_after: every cell of this seed is a fall
+        keys, pushes, until = [], [], []
         for direction in grid.directions:
             for phase in grid.phases:
                 t = push_time(window, phase)
-                max_steps = None
-                if grid.horizon is not None:
-                    max_steps = runner.steps_until(t + grid.duration + grid.horizon)
                 for impulse in grid.impulses:
-                    keys.append((seed, direction, phase, impulse, t))
-                    jobs.append(Job(seed, (make_push(t, impulse, direction, grid.duration),),
-                                    max_steps))
-    outcomes = runner.run(jobs, progress=name)
-    by_key = {k[:4]: (k[4], o) for k, o in zip(keys, outcomes, strict=True)}
+                    keys.append((seed, direction, phase, impulse))
+                    pushes.append(make_push(t, impulse, direction, grid.duration))
+                    until.append(None if grid.horizon is None
+                                 else t + grid.duration + grid.horizon)
+        outcomes = runner.run_pushes(seed, pushes, until, progress=f"{name}, seed {seed}")
+        for key, push, o in zip(keys, pushes, outcomes, strict=True):
+            by_key[key] = (push.time, o)
     episodes = []
     for seed in grid.seeds:
         for direction in grid.directions:

@@ -72,20 +72,25 @@ def test_touchdowns_from_phases_and_from_contacts() -> None:
     assert tracker.times == pytest.approx([0.20, 0.40])
 
 
-def test_pushed_run_is_the_unpushed_one_up_to_the_push() -> None:
-    runner = pr.PolicyRunner(ENV5, "reference", batch=2)
-    steps = runner.steps_until(1.6)
-    base = runner.run([pr.Job(4_000_000, (), steps)])[0]
+def _window(runner: object, seed: int) -> tuple[float, float]:
+    base = runner.run([pr.Job(seed, (), until=1.6)])[0]
+    assert not base.fell and base.end_time == pytest.approx(1.6)  # stopped by until
     window = pr.step_window(base.touchdowns, 0.5)
     assert window is not None
+    return window
+
+
+def test_pushed_run_is_the_unpushed_one_up_to_the_push() -> None:
+    runner = pr.PolicyRunner(ENV5, "reference", batch=2)
+    window = _window(runner, 4_000_000)
     t_push = pr.push_time(window, 0.5)
     push = pr.make_push(t_push, 8.0, "backward", 0.2)
 
     def trace(pushes: tuple) -> tuple[list[float], np.ndarray]:
-        env = runner.make_env(pr.Job(4_000_000, pushes, steps))
+        env = runner.make_env(pr.Job(4_000_000, pushes))
         obs, _ = env.reset(seed=4_000_000)
         times, rows = [], [obs]
-        for _ in range(steps):
+        for _ in range(160):
             obs, _, terminated, truncated, info = env.step(np.zeros(env.action_space.shape))
             times.append(float(info["time"]))
             rows.append(obs)
@@ -100,6 +105,21 @@ def test_pushed_run_is_the_unpushed_one_up_to_the_push() -> None:
     assert 10 < before < len(times)
     np.testing.assert_array_equal(pushed[:before], unpushed[:before])
     assert not np.array_equal(pushed[before + 5], unpushed[before + 5])  # the push acted
+
+
+def test_snapshot_runs_equal_fresh_pushed_runs() -> None:
+    """run_pushes (copies of one unpushed rollout) = a fresh reset with the push, falls and
+    survivals alike; pushes of one phase share a snapshot."""
+    runner = pr.PolicyRunner(ENV5, "reference", batch=3)
+    window = _window(runner, 4_000_000)
+    pushes = [pr.make_push(pr.push_time(window, ph), j, "backward", 0.2)
+              for ph, j in [(0.0, 2.0), (0.5, 2.0), (0.5, 40.0)]]
+    until = [p.time + 1.2 for p in pushes]
+    copies = runner.run_pushes(4_000_000, pushes, until)
+    fresh = runner.run([pr.Job(4_000_000, (p,), u) for p, u in zip(pushes, until, strict=True)])
+    assert [(o.fell, o.fall, o.end_time) for o in copies] == [
+        (o.fell, o.fall, o.end_time) for o in fresh]
+    assert copies[2].fell and not copies[0].fell  # 40 N s topples the 5-link, 2 N s does not
 
 
 # --- survival table and largest survived impulse --------------------------------------------
