@@ -63,7 +63,7 @@ def env_kwargs(spec: str, env_id: str, pushes: Sequence[Push] | None) -> dict[st
 
 
 def rollout(spec: str, env_id: str, seed: int, pushes: Sequence[Push] | None = None,
-            fps: int | None = None, size: tuple[int, int] = (320, 240)) -> Episode:
+            fps: int | None = None, size: tuple[int, int] = (400, 300)) -> Episode:
     """Play ``spec`` on ``seed``; with ``fps``, keep a frame every 1/fps s."""
     render = ({"render_mode": "rgb_array", "width": size[0], "height": size[1]}
               if fps else {})
@@ -124,8 +124,9 @@ def pair_frames(left: Sequence[np.ndarray], right: Sequence[np.ndarray]
     return [(left[min(k, len(left) - 1)], right[min(k, len(right) - 1)]) for k in range(n)]
 
 
-def compose(left: np.ndarray, right: np.ndarray, gap: int = 4) -> np.ndarray:
-    """Two frames of the same height side by side with a black gap between them."""
+def compose(left: np.ndarray, right: np.ndarray, gap: int = 8) -> np.ndarray:
+    """Two frames of the same height side by side with a black gap between them (8 px: two
+    sides of a multiple of 8 give a width the encoder takes as it is)."""
     if left.shape[0] != right.shape[0]:
         raise ValueError(f"frames need the same height, got {left.shape} and {right.shape}")
     bar = np.zeros((left.shape[0], gap, 3), dtype=np.uint8)
@@ -210,8 +211,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--direction", choices=list(DIRECTIONS), default="backward")
     p.add_argument("--duration", type=float, default=0.2, help="its duration (s)")
     p.add_argument("--fps", type=int, default=25)
-    p.add_argument("--width", type=int, default=320, help="width of each side (px)")
-    p.add_argument("--height", type=int, default=240)
+    p.add_argument("--width", type=int, default=400, help="width of each side (px)")
+    p.add_argument("--height", type=int, default=300)
     p.add_argument("--out", type=Path, help="default docs/videos/push_recovery_<robot>.mp4")
     args = p.parse_args(argv)
     if not (args.policy.endswith(".zip") and Path(args.policy).is_file()):
@@ -259,9 +260,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(f"seed {seed} ({args.env_id}{'' if pushes else ', the task random pushes'}): "
           f"reference fell at {ref.end_time:.2f} s ({ref.fall}); {args.label} survived "
           f"{pol.end_time:.1f} s")
-    each = pushes[0].duration if pushes else 0.2
-    print(f"pushes (start s to the 0.01 s step, force (fx, fz) N, {each:.1f} s each): "
-          + ", ".join(f"{t:.2f}: ({f[0]:.0f}, {f[1]:.0f})" for t, f in pol.pushes))
+    each = pushes[0].duration if pushes else 0.2  # the push tasks' push_duration
+    print(f"pushes (start s, to the 0.01 s step; horizontal force N; impulse over {each} s): "
+          + ", ".join(f"{t:.2f} s: {f[0]:+.1f} N ({f[0] * each:+.2f} N s)"
+                      for t, f in pol.pushes))
     print(f"wrote {out} ({n} frames at {args.fps} fps, {out.stat().st_size / 1e6:.2f} MB)")
     return 0
 

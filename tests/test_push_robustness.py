@@ -173,16 +173,24 @@ def test_side_by_side_frames() -> None:
     pairs = sbs.pair_frames(left, right)
     assert len(pairs) == 5
     assert all(a is left[2] for a, _ in pairs[2:])  # the shorter side holds its last frame
-    frame = sbs.compose(*pairs[4], gap=4)
-    assert frame.shape == (24, 32 + 4 + 40, 3) and frame.dtype == np.uint8
-    assert (frame[:, :32] == 2).all() and (frame[:, 32:36] == 0).all()
-    assert (frame[:, 36:] == 104).all()
+    frame = sbs.compose(*pairs[4])
+    assert frame.shape == (24, 32 + 8 + 40, 3) and frame.dtype == np.uint8
+    assert (frame[:, :32] == 2).all() and (frame[:, 32:40] == 0).all()
+    assert (frame[:, 40:] == 104).all()
     with pytest.raises(ValueError, match="same height"):
         sbs.compose(left[0], np.zeros((10, 8, 3), dtype=np.uint8))
     with pytest.raises(ValueError, match="at least one frame"):
         sbs.pair_frames([], right)
     labelled = sbs.label_frame(np.zeros((120, 160, 4), dtype=np.uint8), ["reference", "t"])
     assert labelled.shape == (120, 160, 3) and labelled.any()  # text drawn, alpha dropped
+
+
+def test_side_by_side_video_file(tmp_path: Path) -> None:
+    left = [np.full((48, 64, 3), 40 * k, dtype=np.uint8) for k in range(4)]
+    right = [np.full((48, 64, 3), 200, dtype=np.uint8) for _ in range(6)]
+    path = tmp_path / "v" / "clip.mp4"
+    assert sbs.write_video(path, left, right, fps=5) == 6
+    assert path.stat().st_size > 0
 
 
 def test_seed_from_eval(tmp_path: Path) -> None:
