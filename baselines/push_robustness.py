@@ -439,27 +439,34 @@ def plot(result: dict[str, Any], summary: dict[str, Any], path: Path) -> None:
     phases, impulses = grid["phases"], grid["impulses"]
     pols, dirs = result["policies"], grid["directions"]
     fig, axes = plt.subplots(len(dirs), len(pols), squeeze=False, sharex=True, sharey=True,
-                             figsize=(3.6 * len(pols) + 1.0, 3.2 * len(dirs) + 0.6))
-    dp = 1.0 / len(phases) if len(phases) > 1 else 1.0
-    dj = float(np.min(np.diff(sorted(impulses)))) if len(impulses) > 1 else 1.0
+                             figsize=(3.6 * len(pols) + 1.2, 3.0 * len(dirs) + 1.2),
+                             layout="constrained")
+    order = np.argsort(impulses)
     image = None
     for r, direction in enumerate(dirs):
         for c, pol in enumerate(pols):
             ax = axes[r][c]
-            surv = survival_table(pol["episodes"], direction, phases, impulses)
+            # Cells on index coordinates (the grids need not be evenly spaced).
+            surv = survival_table(pol["episodes"], direction, phases, impulses)[order]
             image = ax.imshow(surv, origin="lower", aspect="auto", cmap="RdYlGn", vmin=0,
-                              vmax=1, extent=(min(phases) - dp / 2, max(phases) + dp / 2,
-                                              min(impulses) - dj / 2, max(impulses) + dj / 2))
-            largest = summary[direction][c]["largest"]
-            ax.plot(phases, largest, "k_", markersize=14, markeredgewidth=2)
-            ax.set_title(f"{pol['label']}, {direction}", fontsize=10)
-            if r == len(dirs) - 1:
-                ax.set_xlabel("gait phase at push start")
-            if c == 0:
-                ax.set_ylabel("push impulse (N s)")
-    fig.suptitle(f"{result['env_id']}: survival ({len(grid['seeds'])} seeds, "
-                 f"{grid['duration']} s trunk push; bars: largest impulse survived)",
-                 fontsize=10)
+                              vmax=1, interpolation="nearest")
+            # The largest impulse survived: a bar on the top edge of its cell (bottom edge of
+            # the grid when even the smallest impulse fails).
+            rank = {float(impulses[k]): i for i, k in enumerate(order)}
+            tops = [rank[v] + 0.5 if v > 0 else -0.5
+                    for v in summary[direction][c]["largest"]]
+            ax.hlines(tops, np.arange(len(phases)) - 0.5, np.arange(len(phases)) + 0.5,
+                      colors="k", linewidth=2.5)
+            ax.set_title(f"{pol['label']}, {direction} pushes", fontsize=10)
+            ax.set_xticks(range(len(phases)), [f"{ph:.2f}" for ph in phases],
+                          fontsize=7)
+            ax.set_yticks(range(len(order)), [f"{impulses[k]:g}" for k in order], fontsize=8)
+    fig.suptitle(f"{result['env_id']}: survival over {len(grid['seeds'])} terrain seed(s), "
+                 f"one {grid['duration']} s trunk push\nblack bars: largest impulse survived "
+                 f"(>= {result['threshold']:.0%} there and at every smaller impulse)",
+                 fontsize=9)
+    fig.supxlabel("gait phase at push start (fraction of the step from touchdown)", fontsize=9)
+    fig.supylabel("push impulse (N s)", fontsize=9)
     fig.colorbar(image, ax=axes, label="survival fraction", shrink=0.8)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
