@@ -515,7 +515,7 @@ def write_figures(result: EpisodeResult, robot: str, out_dir: Path) -> list[Path
     fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
     axes[0].plot(t, tr["com"][:, 1])
     axes[0].set_ylabel("CoM height (m)")
-    axes[1].plot(t, tr["com_vel"][:, 0])
+    axes[1].plot(t, tr["ref_com_vel"][:, 0])
     axes[1].set_ylabel("CoM speed (m/s)")
     axes[2].plot(t, tr["pitch"][:, 0])
     axes[2].set_ylabel("trunk pitch (rad)")
