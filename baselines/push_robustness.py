@@ -66,6 +66,8 @@ MIN_FLIGHT = 0.05  # s
 # Steps of both robots last < 1 s: the unpushed rollout's two touchdowns after start_after lie
 # within this (used only to cut it short with --horizon).
 BASELINE_MARGIN = 2.0  # s
+# Survival means something only with this long left after the push (issue 14: >= 3 s).
+MIN_RECOVERY = 3.0  # s
 
 
 def robot_of(env_id: str) -> str:
@@ -297,7 +299,7 @@ def measure(env_id: str, spec: str, grid: Grid, batch: int = 16,
     """Unpushed rollouts (touchdowns) then every grid episode of one policy."""
     runner = PolicyRunner(env_id, spec, batch)
     name = label or spec
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     # With a horizon the unpushed rollout too stops early, after room for the step to push.
     base_until = (None if grid.horizon is None
                   else grid.start_after + BASELINE_MARGIN + grid.horizon)
@@ -311,6 +313,11 @@ def measure(env_id: str, spec: str, grid: Grid, batch: int = 16,
                          "touchdowns": list(out.touchdowns)})
         if window is None:
             continue  # no full step after start_after: every cell of this seed is a fall
+        latest = push_time(window, max(grid.phases)) + grid.duration
+        if grid.horizon is None and not out.fell and out.end_time - latest < MIN_RECOVERY:
+            print(f"  warning: seed {seed}: a push ends at {latest:.2f} s, less than "
+                  f"{MIN_RECOVERY} s before the episode's end ({out.end_time:.2f} s): use a "
+                  "smaller --start-after", flush=True)
         keys, pushes, until = [], [], []
         for direction in grid.directions:
             for phase in grid.phases:
@@ -339,7 +346,9 @@ def measure(env_id: str, spec: str, grid: Grid, batch: int = 16,
                         rec.update(push_time=t, survived=not out.fell, fall=out.fall,
                                    end_time=out.end_time)
                     episodes.append(rec)
+    # CPU time too: on a shared machine it is the one-core cost, the wall time is not.
     return {"label": name, "spec": spec, "wall_s": time.perf_counter() - t0,
+            "cpu_s": time.process_time() - cpu0,
             "baseline": baseline, "episodes": episodes}
 
 
@@ -576,7 +585,7 @@ def main(argv: Sequence[str] | None = None) -> int:
               f"direction(s) x {len(grid.phases)} phases x {len(grid.impulses)} impulses",
               flush=True)
         rec = measure(args.env_id, spec, grid, args.batch, label)
-        print(f"  {label}: {rec['wall_s']:.0f} s", flush=True)
+        print(f"  {label}: {rec['wall_s']:.0f} s wall, {rec['cpu_s']:.0f} s CPU", flush=True)
         for b in rec["baseline"]:
             if b["window"] is None:
                 print(f"  warning: {label} seed {b['seed']}: no full step after "
