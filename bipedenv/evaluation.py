@@ -336,7 +336,8 @@ class EpisodeRecorder:
         hip = phys.hip_position()
         n = len(self.sides)
         if biped.reference_in_loop:
-            # the controller's logged state after its latest call (within this step)
+            # the controller's logged state after its latest call (within this step); the env
+            # has no public accessor for it, and its observation only holds the leg modes
             st = biped._reference.controller.state
             stance = self.sides.index(st.stance) if st.stance in self.sides else -1
             legs = st.legs
