@@ -32,7 +32,8 @@ from llvmlite import ir
 from numba import njit, types
 from numba.core.extending import intrinsic
 
-from bipedenv.controllers.kernels import add_clip, five_link_step, seven_link_step
+from bipedenv.controllers import numba_cache
+from bipedenv.controllers.kernels import SOURCES, add_clip, five_link_step, seven_link_step
 
 __all__ = ["AVAILABLE", "ROBOT_CODES", "StepLoop", "time_view"]
 
@@ -106,6 +107,10 @@ def _call_md(typingctx, fn, m, d):  # type: ignore[no-untyped-def]
         return context.get_dummy_value()
 
     return sig, codegen
+
+
+# _loop compiles the kernels into its own cached code: key that cache on their sources too.
+numba_cache.depends_on(__file__, *SOURCES)
 
 
 @njit(cache=True, nogil=True)

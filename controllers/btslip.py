@@ -351,7 +351,12 @@ class FDCController:
         phi_t = max(-HALF_PI, min(HALF_PI, X[2] - f.phi_ref))
         beta = eta - f.c * phi_t - f.d * X[5]
         # A: |beta| < pi/2 (tan keeps its sign); B: GRF direction alpha - beta in (0, pi), or in
-        # the estimated friction cone around the vertical.
+        # the estimated friction cone around the vertical. The template keeps its own clip
+        # rather than laws.clip_beta (the MuJoCo controllers' law): where the set is empty it
+        # falls back to the axial force (beta = 0; clip_beta: the interval's midpoint) and with
+        # a friction cone it rounds the bounds in another order. Without a cone (the default,
+        # every number in docs/template.md) the two agree bit for bit wherever the set is not
+        # empty, i.e. the leg above horizontal.
         half = HALF_PI if f.friction is None else math.atan(f.friction)
         lo = max(-HALF_PI + f.margin, alpha - (HALF_PI + half) + f.margin)
         hi = min(HALF_PI - f.margin, alpha - (HALF_PI - half) - f.margin)

@@ -5,8 +5,10 @@
 :mod:`controllers.kernels`. Construction reuses the Python classes' id resolution and parameter
 checks, then packs ids, parameters and the gait state into flat int64 / float64 arrays, once.
 A call is ``mj_subtreeVel`` plus one kernel call on flat views of ``MjData`` (bound once per
-``MjData``): no name look-ups, no allocations. The laws are the Python ones, term for term
-(tests/test_fast_controller.py holds the torques to 1e-9 of the Python implementation).
+``MjData``): no name look-ups, no allocations. The laws and FSM rules are the Python ones, the
+same functions compiled (:mod:`controllers.kernels`); tests/test_fast_controller.py holds the
+torques to 1e-9 of the Python implementation (its geometry comes from ``mj_jacSite``, the
+kernels' from ``xanchor``/``xaxis``: the last bits differ).
 
 Only the ``"jt"`` mapping is compiled; :class:`~controllers.reference.ReferenceController` uses
 the Python implementation for ``"osc"`` (its dense solves cost far more than the dispatch).
@@ -23,7 +25,15 @@ import numpy as np
 
 from . import kernels as K
 from .five_link import SIDES, FiveLinkController, FiveLinkParams
-from .fsm import STANCE_PHASES, FootCondition, Phase, thesis_state
+from .fsm import (
+    FIVE_LINK_MODES,
+    FOOT_ORDER,
+    PH_SWING,
+    PHASE_ORDER,
+    Phase,
+    pair_thesis_state,
+    stance_leg,
+)
 from .laws import ControllerState
 from .legs import VirtualLeg, chain_dofs
 from .seven_link import SevenLinkController, SevenLinkParams
@@ -37,11 +47,6 @@ __all__ = ["COMMANDS", "FastFiveLinkController", "FastSevenLinkController"]
 COMMANDS: tuple[str, ...] = ("touchdown_mu", "pitch_target", "stiffness", "rest_length",
                              "min_swing_time")
 
-_FIVE_LINK_MODES = ("swing", "stance", "trailing")  # kernels.MODE_* order
-_PHASES = (Phase.SWING, Phase.LIFT_OFF, Phase.LOADING, Phase.STANCE, Phase.PUSH_OFF,
-           Phase.TRAILING)  # kernels.PH_* order
-_FOOT = (FootCondition.HEEL_STRIKE, FootCondition.FOOT_FLAT, FootCondition.HEEL_OFF,
-         FootCondition.TOE_OFF)  # kernels.FC_* order
 _VIEWS = ("_data", "_args")
 
 
@@ -250,8 +255,8 @@ class FastFiveLinkController(_FastMixin, FiveLinkController):
         """Each leg's mode after the latest call (left, right), from the kernel's log without
         refreshing :attr:`state`."""
         lg = self._log
-        return (_FIVE_LINK_MODES[int(lg[K.LG_MODE])],
-                _FIVE_LINK_MODES[int(lg[K.LOG_N + K.LG_MODE])])
+        return (FIVE_LINK_MODES[int(lg[K.LG_MODE])],
+                FIVE_LINK_MODES[int(lg[K.LOG_N + K.LG_MODE])])
 
     def _sync(self) -> None:
         iv, fv, lg = self._iv, self._fv, self._log
@@ -260,7 +265,7 @@ class FastFiveLinkController(_FastMixin, FiveLinkController):
                     bool(iv[K.I5_DOUBLE]), int(iv[K.I5_STEPS]))
         for i, side in enumerate(SIDES):
             _fill_log(st.legs[side], lg, i)
-            st.legs[side].mode = _FIVE_LINK_MODES[int(lg[i * K.LOG_N + K.LG_MODE])]
+            st.legs[side].mode = FIVE_LINK_MODES[int(lg[i * K.LOG_N + K.LG_MODE])]
 
 
 class FastSevenLinkController(_FastMixin, SevenLinkController):
@@ -310,7 +315,7 @@ class FastSevenLinkController(_FastMixin, SevenLinkController):
         # The FSM runs in the kernel; the Python one would only go stale.
         del self.fsm
         for i in range(2):
-            K.seven_link_fsm_reset(self._iv, self._fv, self._p, i, K.PH_SWING)
+            K.seven_link_fsm_reset(self._iv, self._fv, self._p, i, PH_SWING)
         self.reset()
 
     def reset(self) -> None:
@@ -325,8 +330,8 @@ class FastSevenLinkController(_FastMixin, SevenLinkController):
 
     def _phases(self) -> tuple[Phase, Phase]:
         iv = self._iv
-        return (_PHASES[int(iv[K.I7_LEG0 + K.L7_PHASE])],
-                _PHASES[int(iv[K.I7_LEG0 + K.I7_LEG_N + K.L7_PHASE])])
+        return (PHASE_ORDER[int(iv[K.I7_LEG0 + K.L7_PHASE])],
+                PHASE_ORDER[int(iv[K.I7_LEG0 + K.I7_LEG_N + K.L7_PHASE])])
 
     def leg_modes(self) -> tuple[str, str]:
         """Each leg's FSM phase after the latest call (left, right), from the kernel's buffer
@@ -338,26 +343,9 @@ class FastSevenLinkController(_FastMixin, SevenLinkController):
         iv, fv, lg = self._iv, self._fv, self._log
         st = self._state
         pa, pb = self._phases()
-        # GaitFSM.stance_leg: the newer of two stance legs, else a stance leg, else trailing
-        ta = fv[K.F7_LEG0 + K.S7_PHASE_TIME]
-        tb = fv[K.F7_LEG0 + K.F7_LEG_N + K.S7_PHASE_TIME]
-        if pa in STANCE_PHASES and pb in STANCE_PHASES:
-            stance: int | None = 0 if ta <= tb else 1
-        elif pa in STANCE_PHASES:
-            stance = 0
-        elif pb in STANCE_PHASES:
-            stance = 1
-        elif pa is Phase.TRAILING:
-            stance = 0
-        elif pb is Phase.TRAILING:
-            stance = 1
-        else:
-            stance = None
-        # GaitFSM.thesis_state
-        s = 0
-        if pa in (Phase.SWING, Phase.LIFT_OFF, Phase.LOADING):
-            s = thesis_state(pa, pb)
-        st.thesis_state = s if s else thesis_state(pb, pa)  # type: ignore[attr-defined]
+        stance = stance_leg(pa, pb, fv[K.F7_LEG0 + K.S7_PHASE_TIME],
+                            fv[K.F7_LEG0 + K.F7_LEG_N + K.S7_PHASE_TIME])
+        st.thesis_state = pair_thesis_state(pa, pb)  # type: ignore[attr-defined]
         _fill_state(st, fv, None if stance is None else SIDES[stance],
                     Phase.TRAILING in (pa, pb), int(iv[K.I7_TOUCHDOWNS]))
         for i, (side, phase) in enumerate(zip(SIDES, (pa, pb), strict=True)):
@@ -365,7 +353,7 @@ class FastSevenLinkController(_FastMixin, SevenLinkController):
             o = i * K.LOG_N
             _fill_log(log, lg, i)
             log.mode = phase
-            log.foot = _FOOT[int(lg[o + K.LG_FOOT])]  # type: ignore[attr-defined]
+            log.foot = FOOT_ORDER[int(lg[o + K.LG_FOOT])]  # type: ignore[attr-defined]
             log.heel = bool(lg[o + K.LG_HEEL])  # type: ignore[attr-defined]
             log.toe = bool(lg[o + K.LG_TOE])  # type: ignore[attr-defined]
             log.ankle_torque = float(lg[o + K.LG_ANKLE])  # type: ignore[attr-defined]

@@ -29,17 +29,19 @@ from dataclasses import dataclass, fields
 import mujoco
 import numpy as np
 
+from .fsm import debounce, five_link_touchdown, five_link_trailing_ends
 from .laws import (
     HALF_PI,
     ControllerState,
     LegLog,
     apply_polar_jt,
-    clip_beta,
+    five_link_stance_rest,
+    five_link_swing_length,
     force_direction,
-    grf_polar,
     polar_to_world,
-    retraction_five_link,
+    ramped_rest_length,
     spring_damper,
+    stance_law,
     swing_angle_pd,
     vbla_touchdown_angle,
 )
@@ -242,39 +244,20 @@ class FiveLinkController:
             beta = 0.0
             if leg.mode == "stance":
                 target = self._rest_now(leg, t)
-                radial = spring_damper(p.k, p.k_d, target, vl.length, vl.length_rate)
-                gamma_com = math.atan2(com[2] - vl.end_z, com[0] - vl.end_x)
-                eta = vl.angle - gamma_com
                 beta_tilde = force_direction(pitch - p.pitch_ref, pitch_rate, p.c, p.d)
-                beta = clip_beta(eta + beta_tilde, vl.angle, p.friction, p.beta_margin)
-                tangential = grf_polar(radial, beta)
+                radial, tangential, beta = stance_law(
+                    p.k, p.k_d, target, vl.length, vl.length_rate, vl.angle, vl.end_x,
+                    vl.end_z, com[0], com[2], beta_tilde, p.friction, p.beta_margin)
             elif leg.mode == "trailing":
                 target = self._rest_now(leg, t)
-                radial = spring_damper(p.k, p.k_d, target, vl.length, vl.length_rate)
+                radial = spring_damper(p.k, p.k_d, target, vl.length, vl.length_rate, True)
                 tangential = 0.0
             else:
-                psi = vl.angle - HALF_PI
-                if not leg.extended and psi > min(p.extend_angle,
-                                                  alpha_d - HALF_PI - p.extend_lead):
-                    leg.extended = True  # hysteresis: stay extended until touchdown
-                if leg.contact and (psi <= 0.0 or (p.touchdown_extended_only
-                                                    and not leg.extended)):
-                    # a scuff: the foot caught the ground before it was placed; lift it and
-                    # keep it lifted until the leg extends for landing
-                    leg.scuffed = True
-                if leg.extended:
-                    target = p.rest_length
-                elif leg.scuffed:
-                    target = p.scuff_fraction * p.rest_length
-                else:
-                    target = retraction_five_link(psi, p.rest_length, p.retracted_fraction,
-                                                  p.extend_angle)
-                    if p.swing_clearance > 0.0 and support_dz > 0.0:
-                        # keep the retracted foot clear of the ground level of the stance foot
-                        clear = (support_dz - p.swing_clearance) / max(math.cos(psi), 0.5)
-                        target = max(p.scuff_fraction * p.rest_length, min(target, clear))
-                radial = spring_damper(p.k, p.k_d, target, vl.length, vl.length_rate,
-                                       unilateral=False)
+                target, leg.extended, leg.scuffed = five_link_swing_length(
+                    vl.angle - HALF_PI, alpha_d, leg.contact, leg.extended, leg.scuffed,
+                    support_dz, p.rest_length, p.retracted_fraction, p.scuff_fraction,
+                    p.extend_angle, p.extend_lead, p.touchdown_extended_only, p.swing_clearance)
+                radial = spring_damper(p.k, p.k_d, target, vl.length, vl.length_rate, False)
                 tau_alpha = swing_angle_pd(alpha_d, vl.angle, vl.angle_rate, p.c_sw, p.d_sw)
                 tangential = tau_alpha / vl.length
             fx, fz = polar_to_world(vl.angle, radial, tangential)
@@ -314,13 +297,8 @@ class FiveLinkController:
             self.ctrl[a] = min(max(tau, lo_a), hi_a)
 
     def _debounce(self, leg: _Leg, raw: bool) -> None:
-        if raw == leg.contact:
-            leg.count = 0
-            return
-        leg.count += 1
-        if leg.count >= self.params.debounce_steps:
-            leg.contact = raw
-            leg.count = 0
+        steps = self.params.debounce_steps
+        leg.contact, leg.count = debounce(leg.contact, leg.count, raw, steps, steps)
 
     def _start(self, t: float) -> None:
         """First call: the lower foot (larger hip-to-foot height) is the stance foot."""
@@ -343,14 +321,15 @@ class FiveLinkController:
         st = self.state
         for leg in self.legs:
             if leg.mode == "trailing":
-                rest = self._rest_now(leg, t)
-                force = p.k * (rest - leg.leg.length) - p.k_d * leg.leg.length_rate
-                if force <= 0.0 or not leg.contact or t - leg.since > p.max_trailing_time:
+                force = spring_damper(p.k, p.k_d, self._rest_now(leg, t), leg.leg.length,
+                                      leg.leg.length_rate, False)
+                if five_link_trailing_ends(force, leg.contact, t - leg.since,
+                                           p.max_trailing_time):
                     self._begin_swing(leg, t)
         for leg in self.legs:
-            if (leg.mode == "swing" and leg.contact and t - leg.since >= p.min_swing_time
-                    and leg.leg.angle > HALF_PI
-                    and (leg.extended or not p.touchdown_extended_only)):
+            if five_link_touchdown(leg.mode == "swing", leg.contact, t - leg.since,
+                                   p.min_swing_time, leg.leg.angle > HALF_PI, leg.extended,
+                                   p.touchdown_extended_only):
                 other = self.legs[1] if leg is self.legs[0] else self.legs[0]
                 if other.mode == "stance":
                     if other.contact:
@@ -367,25 +346,14 @@ class FiveLinkController:
         st.double_support = any(leg.mode == "trailing" for leg in self.legs)
 
     def _stance_rest(self, touchdown_length: float) -> float:
-        """Rest length of a new support phase, engaged relative to the touchdown length.
-
-        Thesis: always L0. A leg landing short (a crest, or the hip low) would then start with
-        ``k (L0 - L_td)`` of stored energy (20 J for a 7 cm short landing: the robot hops off
-        the bump); a leg landing longer than L0 (a trough) would have no force and with it no
-        tangential force, i.e. no trunk control (SPEC §5). So the spring starts at most
-        ``preload_max`` and at least ``preload_min`` compressed; :meth:`_rest_now` brings a
-        shortened rest length back to L0 during the stance.
-        """
+        """Rest length of a new support phase (:func:`~controllers.laws.five_link_stance_rest`)."""
         p = self.params
-        return max(min(p.rest_length, touchdown_length + p.preload_max),
-                   touchdown_length + p.preload_min)
+        return five_link_stance_rest(p.rest_length, touchdown_length, p.preload_max,
+                                     p.preload_min)
 
     def _rest_now(self, leg: _Leg, t: float) -> float:
         p = self.params
-        if leg.rest >= p.rest_length or p.rest_ramp_time <= 0.0:
-            return leg.rest
-        share = min(1.0, (t - leg.td_time) / p.rest_ramp_time)
-        return leg.rest + share * (p.rest_length - leg.rest)
+        return ramped_rest_length(leg.rest, p.rest_length, p.rest_ramp_time, t - leg.td_time)
 
     def _begin_swing(self, leg: _Leg, t: float) -> None:
         leg.mode = "swing"

@@ -4,6 +4,13 @@ Pure Python: no MuJoCo, no numpy. The controller feeds it, once per physics step
 heel and toe contacts and three scalar facts (is the ankle ahead of the hip, has the CoM passed
 this foot's toe, the leg's spring force); the FSM answers which control mode each leg is in.
 
+The rules are written once, as scalar functions on small-int phase codes (:func:`debounce`,
+:func:`foot_code`, :func:`touchdown_ready`, :func:`advance`, :func:`reset_state`; the order of
+:data:`PHASE_ORDER` / :data:`FOOT_ORDER`): :class:`LegFSM` / :class:`GaitFSM` wrap them for the
+Python controller, and :mod:`controllers.kernels` compiles the same functions with numba into
+the fast one. The 5-link's leg modes (swing, stance, trailing) have their rules here too
+(:func:`five_link_touchdown`, :func:`five_link_trailing_ends`).
+
 Foot conditions (thesis): from the heel and toe contacts,
 
 =============  ====  ====
@@ -43,16 +50,28 @@ from dataclasses import dataclass
 from enum import StrEnum
 
 __all__ = [
+    "FIVE_LINK_MODES",
+    "FOOT_ORDER",
+    "PHASE_ORDER",
+    "STANCE_PHASES",
+    "SWING_PHASES",
     "Debounce",
     "FSMParams",
     "FootCondition",
     "GaitFSM",
     "LegFSM",
     "Phase",
-    "STANCE_PHASES",
-    "SWING_PHASES",
+    "advance",
+    "debounce",
+    "five_link_touchdown",
+    "five_link_trailing_ends",
+    "foot_code",
     "foot_condition",
+    "pair_thesis_state",
+    "reset_state",
+    "stance_leg",
     "thesis_state",
+    "touchdown_ready",
 ]
 
 
@@ -65,11 +84,22 @@ class FootCondition(StrEnum):
     TOE_OFF = "toe_off"
 
 
+# The conditions as small ints (the compiled FSM's codes): FOOT_ORDER[code].
+FC_HEEL_STRIKE, FC_FOOT_FLAT, FC_HEEL_OFF, FC_TOE_OFF = range(4)
+FOOT_ORDER: tuple[FootCondition, ...] = (FootCondition.HEEL_STRIKE, FootCondition.FOOT_FLAT,
+                                         FootCondition.HEEL_OFF, FootCondition.TOE_OFF)
+
+
+def foot_code(heel: bool, toe: bool) -> int:
+    """The thesis's foot condition (table above) for heel and toe contact flags, as its code."""
+    if heel:
+        return FC_FOOT_FLAT if toe else FC_HEEL_STRIKE
+    return FC_HEEL_OFF if toe else FC_TOE_OFF
+
+
 def foot_condition(heel: bool, toe: bool) -> FootCondition:
     """The thesis's foot condition for heel and toe contact flags."""
-    if heel:
-        return FootCondition.FOOT_FLAT if toe else FootCondition.HEEL_STRIKE
-    return FootCondition.HEEL_OFF if toe else FootCondition.TOE_OFF
+    return FOOT_ORDER[foot_code(heel, toe)]
 
 
 class Phase(StrEnum):
@@ -85,6 +115,129 @@ class Phase(StrEnum):
 
 SWING_PHASES: frozenset[Phase] = frozenset({Phase.SWING, Phase.LIFT_OFF})
 STANCE_PHASES: frozenset[Phase] = frozenset({Phase.LOADING, Phase.STANCE, Phase.PUSH_OFF})
+# The phases as small ints (the compiled FSM's codes): PHASE_ORDER[code].
+PH_SWING, PH_LIFT_OFF, PH_LOADING, PH_STANCE, PH_PUSH_OFF, PH_TRAILING = range(6)
+PHASE_ORDER: tuple[Phase, ...] = (Phase.SWING, Phase.LIFT_OFF, Phase.LOADING, Phase.STANCE,
+                                  Phase.PUSH_OFF, Phase.TRAILING)
+_PHASE_CODE: dict[Phase, int] = {p: i for i, p in enumerate(PHASE_ORDER)}
+
+
+# --- the rules (scalar functions on codes; numba compiles them for the fast controller) -----
+def debounce(value: bool, count: int, raw: bool, on_steps: int,
+             off_steps: int) -> tuple[bool, int]:
+    """One update of a debounced contact: ``value`` follows ``raw`` only after ``on_steps``
+    (rising) / ``off_steps`` (falling) updates in a row that disagree with it; ``count`` is
+    that run so far. Returns the new ``(value, count)``."""
+    if raw == value:
+        return value, 0
+    count += 1
+    if count >= (off_steps if value else on_steps):
+        return raw, 0
+    return value, count
+
+
+def reset_state(phase: int, min_swing_time: float) -> tuple[bool, float]:
+    """A leg (re)started in ``phase``: whether its foot is down (flat in a stance phase, clear
+    in swing) and its time since it left stance (a leg starting in swing may land at once: it
+    is placed mid-stride by the caller)."""
+    down = phase != PH_SWING and phase != PH_LIFT_OFF
+    return down, (0.0 if down else min_swing_time)
+
+
+def touchdown_ready(phase: int, foot: int, ankle_ahead: bool, swing_time: float,
+                    min_swing_time: float) -> bool:
+    """Whether the leg lands now: in SWING, a debounced contact, the ankle ahead of the hip
+    (SPEC §6: toe scuffs behind the hip fake steps otherwise) and long enough in the air."""
+    return (phase == PH_SWING and foot != FC_TOE_OFF and ankle_ahead
+            and swing_time >= min_swing_time)
+
+
+def advance(phase: int, foot: int, phase_time: float, swing_time: float, struck: bool,
+            other_struck: bool, com_past_toe: bool, spring_force: float, dt: float,
+            loading_timeout: float, max_trailing_time: float,
+            max_lift_off_time: float) -> tuple[int, float, float]:
+    """One step's transition of one leg (the diagram above); returns the new ``(phase,
+    phase_time, swing_time)`` (times in the phase and since the leg left stance, s).
+
+    ``struck``: this leg touches down now (:func:`touchdown_ready`); ``other_struck``: the
+    other leg does; ``com_past_toe``: the CoM is ahead of this foot's toe (push-off trigger);
+    ``spring_force``: this leg's axial spring force (N), which ends double support when it
+    reaches zero.
+    """
+    phase_time += dt
+    swing_time += dt
+    new = -1
+    if phase == PH_SWING:
+        if struck:
+            new = PH_LOADING
+    elif phase == PH_LIFT_OFF:
+        if foot == FC_TOE_OFF or phase_time >= max_lift_off_time:
+            new = PH_SWING
+    elif phase == PH_TRAILING:
+        if foot == FC_TOE_OFF:
+            new = PH_SWING
+            swing_time = 0.0
+        elif spring_force <= 0.0 or phase_time >= max_trailing_time:
+            new = PH_LIFT_OFF
+            swing_time = 0.0
+    elif other_struck:  # LOADING, STANCE or PUSH_OFF: the other leg takes over
+        new = PH_TRAILING
+    elif phase == PH_LOADING:
+        if foot == FC_FOOT_FLAT or phase_time >= loading_timeout:
+            new = PH_PUSH_OFF if com_past_toe else PH_STANCE
+    elif phase == PH_STANCE:
+        if com_past_toe:
+            new = PH_PUSH_OFF
+    if new >= 0:
+        return new, 0.0, swing_time
+    return phase, phase_time, swing_time
+
+
+# --- the 5-link's leg modes (no foot conditions: one point-foot contact per leg) -------------
+MODE_SWING, MODE_STANCE, MODE_TRAILING = range(3)
+FIVE_LINK_MODES: tuple[str, ...] = ("swing", "stance", "trailing")  # by code
+
+
+def five_link_touchdown(in_swing: bool, contact: bool, swing_time: float,
+                        min_swing_time: float, ahead: bool, extended: bool,
+                        extended_only: bool) -> bool:
+    """A 5-link swing foot lands: (debounced) contact while ahead of the hip after
+    ``min_swing_time``, and (``extended_only``) with the leg extended for landing."""
+    return (in_swing and contact and swing_time >= min_swing_time and ahead
+            and (extended or not extended_only))
+
+
+def five_link_trailing_ends(spring_force: float, contact: bool, trailing_time: float,
+                            max_trailing_time: float) -> bool:
+    """Double support ends for the 5-link's trailing leg (it starts its swing): its spring is
+    unloaded, its foot has lifted or ``max_trailing_time`` has passed."""
+    return spring_force <= 0.0 or not contact or trailing_time > max_trailing_time
+
+
+def stance_leg(pa: Phase, pb: Phase, time_a: float, time_b: float) -> int | None:
+    """The leading support leg of a pair of phases: the one in LOADING/STANCE/PUSH_OFF (the
+    newer, shorter ``time_*`` in its phase, if both), else the TRAILING one, else None (both in
+    the air)."""
+    if pa in STANCE_PHASES and pb in STANCE_PHASES:
+        return 0 if time_a <= time_b else 1
+    if pa in STANCE_PHASES:
+        return 0
+    if pb in STANCE_PHASES:
+        return 1
+    if pa is Phase.TRAILING:
+        return 0
+    if pb is Phase.TRAILING:
+        return 1
+    return None
+
+
+def pair_thesis_state(pa: Phase, pb: Phase) -> int:
+    """Thesis S1-S4 of a pair of phases, either leg the swinging one (0 outside the cycle)."""
+    if pa in SWING_PHASES or pa is Phase.LOADING:
+        s = thesis_state(pa, pb)
+        if s:
+            return s
+    return thesis_state(pb, pa)
 
 
 def thesis_state(leg1: Phase, leg2: Phase) -> int:
@@ -125,13 +278,8 @@ class Debounce:
         self._count = 0
 
     def update(self, raw: bool) -> bool:
-        if raw == self.value:
-            self._count = 0
-            return self.value
-        self._count += 1
-        if self._count >= (self.off_steps if self.value else self.on_steps):
-            self.value = raw
-            self._count = 0
+        self.value, self._count = debounce(self.value, self._count, raw, self.on_steps,
+                                           self.off_steps)
         return self.value
 
 
@@ -171,7 +319,8 @@ class LegFSM:
     """The state machine of one leg; :class:`GaitFSM` runs two and passes touchdowns across."""
 
     __slots__ = ("dt", "params", "heel", "toe", "phase", "foot", "phase_time", "swing_time",
-                 "struck", "_min_swing", "_loading_timeout", "_max_trailing", "_max_lift_off")
+                 "struck", "_min_swing", "_loading_timeout", "_max_trailing", "_max_lift_off",
+                 "_phase", "_foot")
 
     def __init__(self, dt: float, params: FSMParams | None = None) -> None:
         if not (isinstance(dt, int | float) and 0.0 < dt < float("inf")):
@@ -187,6 +336,8 @@ class LegFSM:
         self._max_lift_off = p.max_lift_off_time
         self.phase = Phase.SWING
         self.foot = FootCondition.TOE_OFF
+        self._phase = PH_SWING  # the codes of phase and foot, for the rules
+        self._foot = FC_TOE_OFF
         self.phase_time = 0.0  # time in the current phase (s)
         self.swing_time = 0.0  # time since the leg last left stance (s)
         self.struck = False  # touched down at the last update
@@ -197,30 +348,28 @@ class LegFSM:
         stance phase, clear in swing)."""
         if not isinstance(phase, Phase):
             raise ValueError(f"phase must be one of {[p.value for p in Phase]}, got {phase!r}")
-        down = phase not in SWING_PHASES
+        code = _PHASE_CODE[phase]
+        down, self.swing_time = reset_state(code, self._min_swing)
         self.heel.reset(down if heel is None else heel)
         self.toe.reset(down if toe is None else toe)
-        self.foot = foot_condition(self.heel.value, self.toe.value)
+        self._foot = foot_code(self.heel.value, self.toe.value)
+        self.foot = FOOT_ORDER[self._foot]
         self.phase = phase
+        self._phase = code
         self.phase_time = 0.0
-        # A leg starting in swing may land at once (it is placed mid-stride by the caller).
-        self.swing_time = self._min_swing if phase in SWING_PHASES else 0.0
         self.struck = False
 
     def sense(self, heel_raw: bool, toe_raw: bool) -> FootCondition:
         """Debounce this step's raw contacts; returns the foot condition."""
-        self.foot = foot_condition(self.heel.update(heel_raw), self.toe.update(toe_raw))
+        self._foot = foot_code(self.heel.update(heel_raw), self.toe.update(toe_raw))
+        self.foot = FOOT_ORDER[self._foot]
         return self.foot
 
     def touchdown_ready(self, ankle_ahead: bool) -> bool:
         """Whether the leg lands now: in SWING, a debounced contact, the ankle ahead of the hip
         (SPEC §6: toe scuffs behind the hip fake steps otherwise) and long enough in the air."""
-        return (self.phase is Phase.SWING and self.foot is not FootCondition.TOE_OFF
-                and ankle_ahead and self.swing_time >= self._min_swing)
-
-    def _enter(self, phase: Phase) -> None:
-        self.phase = phase
-        self.phase_time = 0.0
+        return touchdown_ready(self._phase, self._foot, ankle_ahead, self.swing_time,
+                               self._min_swing)
 
     def advance(self, struck: bool, other_struck: bool, com_past_toe: bool,
                 spring_force: float) -> Phase:
@@ -231,33 +380,12 @@ class LegFSM:
         trigger); ``spring_force``: this leg's axial spring force (N), which ends double support
         when it reaches zero.
         """
-        dt = self.dt
-        self.phase_time += dt
-        self.swing_time += dt
         self.struck = struck
-        phase = self.phase
-        foot = self.foot
-        if phase is Phase.SWING:
-            if struck:
-                self._enter(Phase.LOADING)
-        elif phase is Phase.LIFT_OFF:
-            if foot is FootCondition.TOE_OFF or self.phase_time >= self._max_lift_off:
-                self._enter(Phase.SWING)
-        elif phase is Phase.TRAILING:
-            if foot is FootCondition.TOE_OFF:
-                self._enter(Phase.SWING)
-                self.swing_time = 0.0
-            elif spring_force <= 0.0 or self.phase_time >= self._max_trailing:
-                self._enter(Phase.LIFT_OFF)
-                self.swing_time = 0.0
-        elif other_struck:  # LOADING, STANCE or PUSH_OFF: the other leg takes over
-            self._enter(Phase.TRAILING)
-        elif phase is Phase.LOADING:
-            if foot is FootCondition.FOOT_FLAT or self.phase_time >= self._loading_timeout:
-                self._enter(Phase.PUSH_OFF if com_past_toe else Phase.STANCE)
-        elif phase is Phase.STANCE:
-            if com_past_toe:
-                self._enter(Phase.PUSH_OFF)
+        self._phase, self.phase_time, self.swing_time = advance(
+            self._phase, self._foot, self.phase_time, self.swing_time, struck, other_struck,
+            com_past_toe, spring_force, self.dt, self._loading_timeout, self._max_trailing,
+            self._max_lift_off)
+        self.phase = PHASE_ORDER[self._phase]
         return self.phase
 
 
@@ -300,25 +428,10 @@ class GaitFSM:
     def stance_leg(self) -> int | None:
         """The leading support leg: the one in LOADING/STANCE/PUSH_OFF (the newer if both),
         else the TRAILING one, else None (both in the air)."""
-        pa, pb = self.phases
-        if pa in STANCE_PHASES and pb in STANCE_PHASES:
-            return 0 if self.legs[0].phase_time <= self.legs[1].phase_time else 1
-        if pa in STANCE_PHASES:
-            return 0
-        if pb in STANCE_PHASES:
-            return 1
-        if pa is Phase.TRAILING:
-            return 0
-        if pb is Phase.TRAILING:
-            return 1
-        return None
+        a, b = self.legs
+        return stance_leg(a.phase, b.phase, a.phase_time, b.phase_time)
 
     @property
     def thesis_state(self) -> int:
         """Thesis S1-S4 of the current pair of phases (0 outside the cycle)."""
-        pa, pb = self.phases
-        if pa in SWING_PHASES or pa is Phase.LOADING:
-            s = thesis_state(pa, pb)
-            if s:
-                return s
-        return thesis_state(pb, pa)
+        return pair_thesis_state(*self.phases)

@@ -4,8 +4,13 @@ One compiled call per control step does everything the Python controllers
 (:mod:`controllers.five_link`, :mod:`controllers.seven_link` with :mod:`controllers.fsm`) do
 between ``mj_subtreeVel`` and the returned controls: the virtual legs' geometry and polar
 Jacobians, contact debouncing, the gait state machine, the stance / swing / trailing laws, the
-ankle laws, the Jacobian-transpose mapping and the clipping. The laws are the same expressions in
-the same order as the Python reference (the equivalence test holds them to 1e-9 in torque).
+ankle laws, the Jacobian-transpose mapping and the clipping.
+
+The laws and the FSM's rules are not written here: this module compiles the functions of
+:mod:`controllers.laws` and :mod:`controllers.fsm` (every top-level function there, with
+``register_jitable``) and calls them, so the Python controllers and these kernels run the same
+code. What is here is the state in flat arrays and the order of the calls.
+:mod:`controllers.numba_cache` keys the kernels' on-disk cache on those files as well.
 
 Why a kernel (docs/performance.md, "Controller cost"): the Python controllers' time is the
 interpreter itself (attribute access, small calls, ``float`` boxing), not the MuJoCo calls; one
@@ -20,14 +25,74 @@ column is shared by both legs' chains. Arrays are flat float64 / int64; the layo
 
 from __future__ import annotations
 
-import math
+import inspect
+import warnings
 
 import numpy as np
 from numba import njit
+from numba.core.errors import NumbaIRAssumptionWarning
+from numba.extending import register_jitable
 
-__all__ = ["five_link_step", "seven_link_step"]
+from . import fsm, laws, numba_cache
+from .fsm import (
+    MODE_STANCE,
+    MODE_SWING,
+    MODE_TRAILING,
+    PH_LOADING,
+    PH_PUSH_OFF,
+    PH_STANCE,
+    PH_SWING,
+    PH_TRAILING,
+    advance,
+    debounce,
+    five_link_touchdown,
+    five_link_trailing_ends,
+    foot_code,
+    reset_state,
+    touchdown_ready,
+)
+from .laws import (
+    HALF_PI,
+    ankle_damped,
+    ankle_push_off,
+    ankle_swing,
+    clip,
+    five_link_stance_rest,
+    five_link_swing_length,
+    force_direction,
+    polar_jt_torque,
+    polar_state,
+    polar_to_world,
+    preloaded_rest_length,
+    ramped_rest_length,
+    seven_link_swing_length,
+    spring_damper,
+    spring_damper_tracking,
+    stance_law,
+    swing_angle_pd,
+    vbla_touchdown_angle,
+)
 
-HALF_PI = 0.5 * math.pi
+__all__ = ["SOURCES", "five_link_step", "seven_link_step"]
+
+# The files whose code these kernels compile (a compiled caller of the kernels depends on all).
+SOURCES: tuple[str, ...] = (__file__, laws.__file__, fsm.__file__)
+numba_cache.depends_on(__file__, *SOURCES[1:])
+
+
+def _compile_rules() -> None:
+    """Make every function of laws.py and fsm.py callable from the kernels: numba compiles and
+    inlines the very function the Python controllers call (Python calls are unaffected)."""
+    for module in (laws, fsm):
+        for fn in list(vars(module).values()):
+            if inspect.isfunction(fn) and fn.__module__ == module.__name__:
+                register_jitable(inline="always")(fn)
+
+
+_compile_rules()
+# numba's SSA pass flags variables of overloads it inlines (an internal "pedantic check", no
+# effect on the code): silence that one warning of that one module, not numba's others.
+warnings.filterwarnings("ignore", category=NumbaIRAssumptionWarning, module=r"numba\.core\.ssa")
 
 # --- chain table: rows of (dof, joint id, is_hinge, in_hip_chain, in_end_chain) per leg ----
 CH_DOF, CH_JNT, CH_HINGE, CH_HIP, CH_END = 0, 1, 2, 3, 4
@@ -92,47 +157,21 @@ def _leg_geometry(leg: int, hip_site: int, end_site: int, chain: np.ndarray, nch
             geo[g + G_JZ1] = jz
     dx = hx - ex
     dz = hz - ez
-    length_sq = dx * dx + dz * dz
-    length = math.sqrt(length_sq)
+    length, angle, length_rate, angle_rate = polar_state(dx, dz, vx, vz)
     geo[g + G_DX] = dx
     geo[g + G_DZ] = dz
     geo[g + G_L] = length
-    geo[g + G_A] = math.atan2(dz, dx)
-    geo[g + G_LR] = (dx * vx + dz * vz) / length
-    geo[g + G_AR] = (dx * vz - dz * vx) / length_sq
+    geo[g + G_A] = angle
+    geo[g + G_LR] = length_rate
+    geo[g + G_AR] = angle_rate
     geo[g + G_EX] = ex
     geo[g + G_EZ] = ez
 
 
 @njit(cache=True, inline="always")
-def _clip_beta(beta: float, alpha: float, has_friction: bool, friction: float,
-               margin: float) -> float:
-    """:func:`controllers.laws.clip_beta`."""
-    if not has_friction:
-        lo_b = alpha - math.pi
-        hi_b = alpha
-    else:
-        half = math.atan(friction)
-        lo_b = alpha - HALF_PI - half
-        hi_b = alpha - HALF_PI + half
-    lo = max(-HALF_PI, lo_b) + margin
-    hi = min(HALF_PI, hi_b) - margin
-    if lo > hi:
-        return 0.5 * (lo + hi)
-    if beta < lo:
-        return lo
-    if beta > hi:
-        return hi
-    return beta
-
-
-@njit(cache=True, inline="always")
-def _vbla(vx: float, vz: float, mu: float, leg_length: float, g: float) -> float:
-    """:func:`controllers.laws.vbla_touchdown_angle`."""
-    scale = mu / math.sqrt(g * leg_length)
-    ox = scale * vx
-    oz = scale * vz - (1.0 - mu)
-    return math.atan2(-oz, -ox)
+def _friction(has_friction: float, friction: float) -> float | None:
+    """The parameter array's (flag, value) pair as the laws' ``friction`` (None: no cone)."""
+    return friction if has_friction != 0.0 else None
 
 
 @njit(cache=True, inline="always")
@@ -142,16 +181,23 @@ def _jt_clip(leg: int, radial: float, tau_alpha: float, geo: np.ndarray, act0: i
     g = leg * GEO_N
     dx = geo[g + G_DX]
     dz = geo[g + G_DZ]
-    inv_l = 1.0 / geo[g + G_L]
-    inv_l2 = inv_l * inv_l
+    length = geo[g + G_L]
     for k in range(2):
         jx = geo[g + (G_JX0 if k == 0 else G_JX1)]
         jz = geo[g + (G_JZ0 if k == 0 else G_JZ1)]
-        tau = (dx * jx + dz * jz) * inv_l * radial + (dx * jz - dz * jx) * inv_l2 * tau_alpha
+        tau = polar_jt_torque(dx, dz, length, jx, jz, radial, tau_alpha)
         a = act0 if k == 0 else act1
-        lo = ctrlrange[2 * a]
-        hi = ctrlrange[2 * a + 1]
-        ctrl[a] = lo if tau < lo else hi if tau > hi else tau
+        ctrl[a] = clip(tau, ctrlrange[2 * a], ctrlrange[2 * a + 1])
+
+
+@njit(cache=True, inline="always")
+def _debounce(iv: np.ndarray, vi: int, ci: int, raw: bool, on_steps: int,
+              off_steps: int) -> bool:
+    """:func:`controllers.fsm.debounce` on ``iv[vi]`` (value) and ``iv[ci]`` (count)."""
+    value, count = debounce(iv[vi] != 0, iv[ci], raw, on_steps, off_steps)
+    iv[vi] = 1 if value else 0
+    iv[ci] = count
+    return value
 
 
 @njit(cache=True, inline="always")
@@ -159,8 +205,7 @@ def _log_leg(log: np.ndarray, o: int, length: float, angle: float, length_rate: 
              angle_rate: float, target: float, radial: float, tangential: float,
              beta: float) -> None:
     """The per-leg log fields both robots share, at offset ``o``."""
-    ca = math.cos(angle)
-    sa = math.sin(angle)
+    fx, fz = polar_to_world(angle, radial, tangential)
     log[o + LG_LEN] = length
     log[o + LG_ANG] = angle
     log[o + LG_LR] = length_rate
@@ -168,8 +213,8 @@ def _log_leg(log: np.ndarray, o: int, length: float, angle: float, length_rate: 
     log[o + LG_TARGET] = target
     log[o + LG_FR] = radial
     log[o + LG_FT] = tangential
-    log[o + LG_FX] = radial * ca - tangential * sa
-    log[o + LG_FZ] = radial * sa + tangential * ca
+    log[o + LG_FX] = fx
+    log[o + LG_FZ] = fz
     log[o + LG_BETA] = beta
 
 
@@ -194,7 +239,7 @@ I5_LEG_N = 12  # count, extended, scuffed
 (L5_END, L5_TOUCH, L5_ACT0, L5_ACT1, L5_NCHAIN, L5_JPOS0, L5_JPOS1, L5_MODE, L5_CONTACT,
  L5_COUNT, L5_EXT, L5_SCUFF) = range(12)
 I5_N = I5_LEG0 + 2 * I5_LEG_N
-MODE_SWING, MODE_STANCE, MODE_TRAILING = 0, 1, 2
+# leg modes: the codes of controllers.fsm (MODE_*)
 
 # float params (float64)
 (P5_K, P5_KD, P5_L0, P5_C, P5_D, P5_CSW, P5_DSW, P5_MU, P5_PITCH_REF, P5_RETRACTED, P5_SCUFF,
@@ -213,17 +258,13 @@ F5_N = F5_LEG0 + 2 * F5_LEG_N
 
 @njit(cache=True, inline="always")
 def _rest_now5(fv: np.ndarray, fl: int, p: np.ndarray, t: float) -> float:
-    rest = fv[fl + S5_REST]
-    if rest >= p[P5_L0] or p[P5_RAMP] <= 0.0:
-        return rest
-    share = min(1.0, (t - fv[fl + S5_TD]) / p[P5_RAMP])
-    return rest + share * (p[P5_L0] - rest)
+    return ramped_rest_length(fv[fl + S5_REST], p[P5_L0], p[P5_RAMP], t - fv[fl + S5_TD])
 
 
 @njit(cache=True, inline="always")
 def _stance_rest5(p: np.ndarray, touchdown_length: float) -> float:
-    return max(min(p[P5_L0], touchdown_length + p[P5_PRELOAD_MAX]),
-               touchdown_length + p[P5_PRELOAD_MIN])
+    return five_link_stance_rest(p[P5_L0], touchdown_length, p[P5_PRELOAD_MAX],
+                                 p[P5_PRELOAD_MIN])
 
 
 @njit(cache=True)
@@ -239,15 +280,8 @@ def five_link_step(t: float, qpos: np.ndarray, qvel: np.ndarray, sensordata: np.
         b = I5_LEG0 + i * I5_LEG_N
         _leg_geometry(i, hip_site, iv[b + L5_END], chain[i], iv[b + L5_NCHAIN],
                       iv[b + L5_JPOS0], iv[b + L5_JPOS1], site_xpos, xanchor, xaxis, qvel, geo)
-        # debounce
-        raw = 1 if sensordata[iv[b + L5_TOUCH]] > p[P5_TOUCH] else 0
-        if raw == iv[b + L5_CONTACT]:
-            iv[b + L5_COUNT] = 0
-        else:
-            iv[b + L5_COUNT] += 1
-            if iv[b + L5_COUNT] >= iv[I5_DEBOUNCE]:
-                iv[b + L5_CONTACT] = raw
-                iv[b + L5_COUNT] = 0
+        _debounce(iv, b + L5_CONTACT, b + L5_COUNT, sensordata[iv[b + L5_TOUCH]] > p[P5_TOUCH],
+                  iv[I5_DEBOUNCE], iv[I5_DEBOUNCE])
     if iv[I5_STARTED] == 0:
         # the lower foot (larger hip-to-foot height) is the stance foot
         s = 0 if geo[G_DZ] >= geo[GEO_N + G_DZ] else 1
@@ -273,18 +307,18 @@ def five_link_step(t: float, qpos: np.ndarray, qvel: np.ndarray, sensordata: np.
     com_z = subtree_com[trunk3 + 2]
     pitch = qpos[iv[I5_PITCH_QPOS]]
     pitch_rate = qvel[iv[I5_PITCH_DOF]]
-    alpha_d = _vbla(vx, vz, p[P5_MU], p[P5_L0], p[P5_G])
+    alpha_d = vbla_touchdown_angle(vx, vz, p[P5_MU], p[P5_L0], p[P5_G])
 
     # --- transitions (FiveLinkController._transitions) ---
     for i in range(2):
         b = I5_LEG0 + i * I5_LEG_N
         fl = F5_LEG0 + i * F5_LEG_N
         if iv[b + L5_MODE] == MODE_TRAILING:
-            rest = _rest_now5(fv, fl, p, t)
             g = i * GEO_N
-            force = p[P5_K] * (rest - geo[g + G_L]) - p[P5_KD] * geo[g + G_LR]
-            if (force <= 0.0 or iv[b + L5_CONTACT] == 0
-                    or t - fv[fl + S5_SINCE] > p[P5_TRAIL_TIMEOUT]):
+            force = spring_damper(p[P5_K], p[P5_KD], _rest_now5(fv, fl, p, t), geo[g + G_L],
+                                  geo[g + G_LR], False)
+            if five_link_trailing_ends(force, iv[b + L5_CONTACT] != 0, t - fv[fl + S5_SINCE],
+                                       p[P5_TRAIL_TIMEOUT]):
                 iv[b + L5_MODE] = MODE_SWING
                 fv[fl + S5_SINCE] = t
                 iv[b + L5_EXT] = 0
@@ -293,9 +327,9 @@ def five_link_step(t: float, qpos: np.ndarray, qvel: np.ndarray, sensordata: np.
         b = I5_LEG0 + i * I5_LEG_N
         fl = F5_LEG0 + i * F5_LEG_N
         g = i * GEO_N
-        if (iv[b + L5_MODE] == MODE_SWING and iv[b + L5_CONTACT] != 0
-                and t - fv[fl + S5_SINCE] >= p[P5_MIN_SWING] and geo[g + G_A] > HALF_PI
-                and (iv[b + L5_EXT] != 0 or p[P5_TD_EXT_ONLY] == 0.0)):
+        if five_link_touchdown(iv[b + L5_MODE] == MODE_SWING, iv[b + L5_CONTACT] != 0,
+                               t - fv[fl + S5_SINCE], p[P5_MIN_SWING], geo[g + G_A] > HALF_PI,
+                               iv[b + L5_EXT] != 0, p[P5_TD_EXT_ONLY] != 0.0):
             bo = I5_LEG0 + (1 - i) * I5_LEG_N
             fo = F5_LEG0 + (1 - i) * F5_LEG_N
             if iv[bo + L5_MODE] == MODE_STANCE:
@@ -341,40 +375,23 @@ def five_link_step(t: float, qpos: np.ndarray, qvel: np.ndarray, sensordata: np.
         beta = 0.0
         if mode == MODE_STANCE:
             target = _rest_now5(fv, fl, p, t)
-            radial = k * (target - length) - kd * length_rate
-            if radial < 0.0:
-                radial = 0.0
-            gamma_com = math.atan2(com_z - geo[g + G_EZ], com_x - geo[g + G_EX])
-            eta = angle - gamma_com
-            beta_tilde = -p[P5_C] * (pitch - p[P5_PITCH_REF]) - p[P5_D] * pitch_rate
-            beta = _clip_beta(eta + beta_tilde, angle, p[P5_HAS_FRICTION] != 0.0,
-                              p[P5_FRICTION], p[P5_MARGIN])
-            tangential = -radial * math.tan(beta)
+            beta_tilde = force_direction(pitch - p[P5_PITCH_REF], pitch_rate, p[P5_C], p[P5_D])
+            radial, tangential, beta = stance_law(
+                k, kd, target, length, length_rate, angle, geo[g + G_EX], geo[g + G_EZ], com_x,
+                com_z, beta_tilde, _friction(p[P5_HAS_FRICTION], p[P5_FRICTION]), p[P5_MARGIN])
         elif mode == MODE_TRAILING:
             target = _rest_now5(fv, fl, p, t)
-            radial = k * (target - length) - kd * length_rate
-            if radial < 0.0:
-                radial = 0.0
+            radial = spring_damper(k, kd, target, length, length_rate, True)
             tangential = 0.0
         else:
-            psi = angle - HALF_PI
-            if iv[b + L5_EXT] == 0 and psi > min(p[P5_EXTEND_ANGLE],
-                                                alpha_d - HALF_PI - p[P5_EXTEND_LEAD]):
-                iv[b + L5_EXT] = 1  # hysteresis: stay extended until touchdown
-            if iv[b + L5_CONTACT] != 0 and (psi <= 0.0 or (p[P5_TD_EXT_ONLY] != 0.0
-                                                           and iv[b + L5_EXT] == 0)):
-                iv[b + L5_SCUFF] = 1  # a scuff: keep the foot lifted until it extends
-            if iv[b + L5_EXT] != 0:
-                target = l0
-            elif iv[b + L5_SCUFF] != 0:
-                target = p[P5_SCUFF] * l0
-            else:
-                target = l0 if psi > p[P5_EXTEND_ANGLE] else p[P5_RETRACTED] * l0
-                if p[P5_CLEARANCE] > 0.0 and support_dz > 0.0:
-                    clear = (support_dz - p[P5_CLEARANCE]) / max(math.cos(psi), 0.5)
-                    target = max(p[P5_SCUFF] * l0, min(target, clear))
-            radial = k * (target - length) - kd * length_rate
-            tau_alpha = p[P5_CSW] * (alpha_d - angle) - p[P5_DSW] * angle_rate
+            target, extended, scuffed = five_link_swing_length(
+                angle - HALF_PI, alpha_d, iv[b + L5_CONTACT] != 0, iv[b + L5_EXT] != 0,
+                iv[b + L5_SCUFF] != 0, support_dz, l0, p[P5_RETRACTED], p[P5_SCUFF],
+                p[P5_EXTEND_ANGLE], p[P5_EXTEND_LEAD], p[P5_TD_EXT_ONLY] != 0.0, p[P5_CLEARANCE])
+            iv[b + L5_EXT] = 1 if extended else 0
+            iv[b + L5_SCUFF] = 1 if scuffed else 0
+            radial = spring_damper(k, kd, target, length, length_rate, False)
+            tau_alpha = swing_angle_pd(alpha_d, angle, angle_rate, p[P5_CSW], p[P5_DSW])
             tangential = tau_alpha / length
         o = i * LOG_N
         log[o + LG_MODE] = mode
@@ -387,9 +404,7 @@ def five_link_step(t: float, qpos: np.ndarray, qvel: np.ndarray, sensordata: np.
 
 
 # ================================ 7-link ========================================================
-# phases and foot conditions as small ints (order of controllers.fsm.Phase / FootCondition)
-PH_SWING, PH_LIFT_OFF, PH_LOADING, PH_STANCE, PH_PUSH_OFF, PH_TRAILING = range(6)
-FC_HEEL_STRIKE, FC_FOOT_FLAT, FC_HEEL_OFF, FC_TOE_OFF = range(4)
+# phases and foot conditions: the codes of controllers.fsm (PH_*, FC_*)
 
 # int config / state (int64)
 (I7_TRUNK, I7_PITCH_QPOS, I7_PITCH_DOF, I7_HIP_SITE, I7_STARTED, I7_TOUCHDOWNS, I7_ON_STEPS,
@@ -418,88 +433,45 @@ S7_REST, S7_PHASE_TIME, S7_SWING_TIME = range(3)
 F7_N = F7_LEG0 + 2 * F7_LEG_N
 
 
-@njit(cache=True, inline="always")
-def _foot_condition(heel: int, toe: int) -> int:
-    if heel != 0:
-        return FC_FOOT_FLAT if toe != 0 else FC_HEEL_STRIKE
-    return FC_HEEL_OFF if toe != 0 else FC_TOE_OFF
-
-
-@njit(cache=True, inline="always")
-def _debounce7(iv: np.ndarray, vi: int, ci: int, raw: int) -> int:
-    """:meth:`controllers.fsm.Debounce.update` on ``iv[vi]`` (value) and ``iv[ci]`` (count)."""
-    value = iv[vi]
-    if raw == value:
-        iv[ci] = 0
-        return value
-    iv[ci] += 1
-    if iv[ci] >= (iv[I7_OFF_STEPS] if value != 0 else iv[I7_ON_STEPS]):
-        iv[vi] = raw
-        iv[ci] = 0
-    return iv[vi]
-
-
 @njit(cache=True)
 def seven_link_fsm_reset(iv: np.ndarray, fv: np.ndarray, p: np.ndarray, leg: int,
                          phase: int) -> None:
     """:meth:`controllers.fsm.LegFSM.reset` with the contacts the phase implies."""
     b = I7_LEG0 + leg * I7_LEG_N
     fl = F7_LEG0 + leg * F7_LEG_N
-    down = 0 if (phase == PH_SWING or phase == PH_LIFT_OFF) else 1
-    iv[b + L7_HEEL] = down
+    down, swing_time = reset_state(phase, p[P7_MIN_SWING])
+    iv[b + L7_HEEL] = 1 if down else 0
     iv[b + L7_HEEL_COUNT] = 0
-    iv[b + L7_TOE] = down
+    iv[b + L7_TOE] = 1 if down else 0
     iv[b + L7_TOE_COUNT] = 0
-    iv[b + L7_FOOT] = _foot_condition(down, down)
+    iv[b + L7_FOOT] = foot_code(down, down)
     iv[b + L7_PHASE] = phase
     fv[fl + S7_PHASE_TIME] = 0.0
-    fv[fl + S7_SWING_TIME] = p[P7_MIN_SWING] if down == 0 else 0.0
+    fv[fl + S7_SWING_TIME] = swing_time
     iv[b + L7_STRUCK] = 0
 
 
 @njit(cache=True, inline="always")
-def _advance7(iv: np.ndarray, fv: np.ndarray, p: np.ndarray, leg: int, struck: int,
-              other_struck: int, com_past_toe: bool, spring_force: float) -> None:
-    """:meth:`controllers.fsm.LegFSM.advance`."""
+def _advance7(iv: np.ndarray, fv: np.ndarray, p: np.ndarray, leg: int, struck: bool,
+              other_struck: bool, com_past_toe: bool, spring_force: float) -> None:
+    """:func:`controllers.fsm.advance` on the leg's buffers."""
     b = I7_LEG0 + leg * I7_LEG_N
     fl = F7_LEG0 + leg * F7_LEG_N
-    dt = p[P7_DT]
-    fv[fl + S7_PHASE_TIME] += dt
-    fv[fl + S7_SWING_TIME] += dt
-    iv[b + L7_STRUCK] = struck
-    phase = iv[b + L7_PHASE]
-    foot = iv[b + L7_FOOT]
-    new = -1
-    if phase == PH_SWING:
-        if struck != 0:
-            new = PH_LOADING
-    elif phase == PH_LIFT_OFF:
-        if foot == FC_TOE_OFF or fv[fl + S7_PHASE_TIME] >= p[P7_MAX_LIFT_OFF]:
-            new = PH_SWING
-    elif phase == PH_TRAILING:
-        if foot == FC_TOE_OFF:
-            new = PH_SWING
-            fv[fl + S7_SWING_TIME] = 0.0
-        elif spring_force <= 0.0 or fv[fl + S7_PHASE_TIME] >= p[P7_MAX_TRAILING]:
-            new = PH_LIFT_OFF
-            fv[fl + S7_SWING_TIME] = 0.0
-    elif other_struck != 0:  # LOADING, STANCE or PUSH_OFF: the other leg takes over
-        new = PH_TRAILING
-    elif phase == PH_LOADING:
-        if foot == FC_FOOT_FLAT or fv[fl + S7_PHASE_TIME] >= p[P7_LOADING_TIMEOUT]:
-            new = PH_PUSH_OFF if com_past_toe else PH_STANCE
-    elif phase == PH_STANCE:
-        if com_past_toe:
-            new = PH_PUSH_OFF
-    if new >= 0:
-        iv[b + L7_PHASE] = new
-        fv[fl + S7_PHASE_TIME] = 0.0
+    iv[b + L7_STRUCK] = 1 if struck else 0
+    phase, phase_time, swing_time = advance(
+        iv[b + L7_PHASE], iv[b + L7_FOOT], fv[fl + S7_PHASE_TIME], fv[fl + S7_SWING_TIME],
+        struck, other_struck, com_past_toe, spring_force, p[P7_DT], p[P7_LOADING_TIMEOUT],
+        p[P7_MAX_TRAILING], p[P7_MAX_LIFT_OFF])
+    iv[b + L7_PHASE] = phase
+    fv[fl + S7_PHASE_TIME] = phase_time
+    fv[fl + S7_SWING_TIME] = swing_time
 
 
 @njit(cache=True, inline="always")
 def _set_rest7(fv: np.ndarray, iv: np.ndarray, p: np.ndarray, leg: int, length: float) -> None:
     if iv[I7_HAS_PRELOAD] != 0:
-        fv[F7_LEG0 + leg * F7_LEG_N + S7_REST] = max(p[P7_L0], length + p[P7_PRELOAD])
+        fv[F7_LEG0 + leg * F7_LEG_N + S7_REST] = preloaded_rest_length(p[P7_L0], length,
+                                                                       p[P7_PRELOAD])
     else:
         fv[F7_LEG0 + leg * F7_LEG_N + S7_REST] = p[P7_L0]
 
@@ -539,37 +511,40 @@ def seven_link_step(t: float, qpos: np.ndarray, qvel: np.ndarray, sensordata: np
     l0 = p[P7_L0]
 
     # --- GaitFSM.update ---
-    ready0 = 0
-    ready1 = 0
+    on_steps = iv[I7_ON_STEPS]
+    off_steps = iv[I7_OFF_STEPS]
+    ready0 = False
+    ready1 = False
     for i in range(2):
         b = I7_LEG0 + i * I7_LEG_N
         fl = F7_LEG0 + i * F7_LEG_N
-        heel = _debounce7(iv, b + L7_HEEL, b + L7_HEEL_COUNT,
-                          1 if sensordata[iv[b + L7_HEEL_ADR]] > thr else 0)
-        toe = _debounce7(iv, b + L7_TOE, b + L7_TOE_COUNT,
-                         1 if sensordata[iv[b + L7_TOE_ADR]] > thr else 0)
-        iv[b + L7_FOOT] = _foot_condition(heel, toe)
-        ready = (iv[b + L7_PHASE] == PH_SWING and iv[b + L7_FOOT] != FC_TOE_OFF
-                 and geo[i * GEO_N + G_EX] > hip_x
-                 and fv[fl + S7_SWING_TIME] >= p[P7_MIN_SWING])
+        heel = _debounce(iv, b + L7_HEEL, b + L7_HEEL_COUNT,
+                         sensordata[iv[b + L7_HEEL_ADR]] > thr, on_steps, off_steps)
+        toe = _debounce(iv, b + L7_TOE, b + L7_TOE_COUNT,
+                        sensordata[iv[b + L7_TOE_ADR]] > thr, on_steps, off_steps)
+        iv[b + L7_FOOT] = foot_code(heel, toe)
+        ready = touchdown_ready(iv[b + L7_PHASE], iv[b + L7_FOOT],
+                                geo[i * GEO_N + G_EX] > hip_x, fv[fl + S7_SWING_TIME],
+                                p[P7_MIN_SWING])
         if i == 0:
-            ready0 = 1 if ready else 0
+            ready0 = ready
         else:
-            ready1 = 1 if ready else 0
-    iv[I7_TOUCHDOWNS] += ready0 + ready1
+            ready1 = ready
+    iv[I7_TOUCHDOWNS] += (1 if ready0 else 0) + (1 if ready1 else 0)
     for i in range(2):
         b = I7_LEG0 + i * I7_LEG_N
         g = i * GEO_N
-        spring = (k * (fv[F7_LEG0 + i * F7_LEG_N + S7_REST] - geo[g + G_L])
-                  - kd * geo[g + G_LR])
+        spring = spring_damper(k, kd, fv[F7_LEG0 + i * F7_LEG_N + S7_REST], geo[g + G_L],
+                               geo[g + G_LR], False)
         com_past = com_x > site_xpos[3 * iv[b + L7_TOE_SITE]]
         if i == 0:
             _advance7(iv, fv, p, 0, ready0, ready1, com_past, spring)
         else:
             _advance7(iv, fv, p, 1, ready1, ready0, com_past, spring)
 
-    alpha_d = _vbla(vx, vz, p[P7_MU], l0, p[P7_G])
-    beta_tilde = -p[P7_C] * (pitch - p[P7_TRUNK_ANGLE]) - p[P7_D] * pitch_rate
+    alpha_d = vbla_touchdown_angle(vx, vz, p[P7_MU], l0, p[P7_G])
+    beta_tilde = force_direction(pitch - p[P7_TRUNK_ANGLE], pitch_rate, p[P7_C], p[P7_D])
+    friction = _friction(p[P7_HAS_FRICTION], p[P7_FRICTION])
     k_a = p[P7_KA]
     d_a = p[P7_DA]
     for i in range(2):
@@ -588,43 +563,26 @@ def seven_link_step(t: float, qpos: np.ndarray, qvel: np.ndarray, sensordata: np
         rest = fv[F7_LEG0 + i * F7_LEG_N + S7_REST]
         if phase == PH_LOADING or phase == PH_STANCE or phase == PH_PUSH_OFF:
             target = rest
-            radial = k * (target - length) - kd * length_rate
-            if radial < 0.0:
-                radial = 0.0
-            gamma_com = math.atan2(com_z - geo[g + G_EZ], com_x - geo[g + G_EX])
-            beta = _clip_beta(angle - gamma_com + beta_tilde, angle,
-                              p[P7_HAS_FRICTION] != 0.0, p[P7_FRICTION], p[P7_MARGIN])
-            tangential = -radial * math.tan(beta)
+            radial, tangential, beta = stance_law(
+                k, kd, target, length, length_rate, angle, geo[g + G_EX], geo[g + G_EZ], com_x,
+                com_z, beta_tilde, friction, p[P7_MARGIN])
             if phase == PH_PUSH_OFF:
-                ankle = k_a * (p[P7_PUSH_OFF_ANKLE] - q_a) - d_a * qd_a
+                ankle = ankle_push_off(k_a, d_a, p[P7_PUSH_OFF_ANKLE], q_a, qd_a)
             else:  # heel-strike and foot-flat damping
-                ankle = -d_a * qd_a
+                ankle = ankle_damped(d_a, qd_a)
         elif phase == PH_TRAILING:
             target = rest
-            radial = k * (target - length) - kd * length_rate
-            if radial < 0.0:
-                radial = 0.0
+            radial = spring_damper(k, kd, target, length, length_rate, True)
             tangential = 0.0
-            ankle = k_a * (p[P7_PUSH_OFF_ANKLE] - q_a) - d_a * qd_a
-        else:  # SWING, LIFT_OFF: SevenLinkController._retraction
-            window = p[P7_WINDOW]
-            psi_tilde = (HALF_PI - angle) + p[P7_TRUNK_ANGLE]
-            dl = p[P7_MAX_RETRACTION] * l0
-            if abs(psi_tilde) >= 0.5 * window:
-                target = l0
-            else:
-                half = 0.5 * dl
-                target = 0.8 * l0 + half - half * math.cos(2.0 * math.pi * psi_tilde / window)
-            half_window = 0.5 * window
-            if -half_window < psi_tilde < half_window:
-                w = 2.0 * math.pi / window
-                target_rate = 0.5 * dl * w * math.sin(w * psi_tilde) * -angle_rate
-            else:
-                target_rate = 0.0
-            radial = k * (target - length) + p[P7_SWING_LD] * (target_rate - length_rate)
-            tau_alpha = p[P7_CSW] * (alpha_d - angle) - p[P7_DSW] * angle_rate
+            ankle = ankle_push_off(k_a, d_a, p[P7_PUSH_OFF_ANKLE], q_a, qd_a)
+        else:  # SWING, LIFT_OFF
+            target, target_rate = seven_link_swing_length(
+                angle, angle_rate, p[P7_TRUNK_ANGLE], l0, p[P7_MAX_RETRACTION], p[P7_WINDOW])
+            radial = spring_damper_tracking(k, p[P7_SWING_LD], target, target_rate, length,
+                                            length_rate)
+            tau_alpha = swing_angle_pd(alpha_d, angle, angle_rate, p[P7_CSW], p[P7_DSW])
             tangential = tau_alpha / length
-            ankle = -k_a * (q_a - p[P7_SWING_ANKLE]) - d_a * qd_a
+            ankle = ankle_swing(k_a, d_a, p[P7_SWING_ANKLE], q_a, qd_a)
         o = i * LOG_N
         log[o + LG_MODE] = phase
         log[o + LG_HEEL] = iv[b + L7_HEEL]
@@ -637,9 +595,7 @@ def seven_link_step(t: float, qpos: np.ndarray, qvel: np.ndarray, sensordata: np
         _jt_clip(i, radial, tangential * length, geo, iv[b + L7_ACT0], iv[b + L7_ACT1],
                  ctrlrange, ctrl)
         a = iv[b + L7_ANKLE_ACT]
-        lo = ctrlrange[2 * a]
-        hi = ctrlrange[2 * a + 1]
-        ctrl[a] = lo if ankle < lo else hi if ankle > hi else ankle
+        ctrl[a] = clip(ankle, ctrlrange[2 * a], ctrlrange[2 * a + 1])
     _store_globals(fv, t, alpha_d, pitch, pitch_rate, vx, vz)
 
 
@@ -649,7 +605,6 @@ def add_clip(a: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray, out: 
     """``out = out2 = clip(a + b, lo, hi)`` in one dispatch: the residual env's torques at every
     physics step (three numpy ufunc calls and a copy cost ~3x this on a 6-vector)."""
     for j in range(a.size):
-        v = a[j] + b[j]
-        v = lo[j] if v < lo[j] else hi[j] if v > hi[j] else v
+        v = clip(a[j] + b[j], lo[j], hi[j])
         out[j] = v
         out2[j] = v

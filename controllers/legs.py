@@ -25,6 +25,8 @@ from collections.abc import Sequence
 import mujoco
 import numpy as np
 
+from .laws import polar_jt_torque, polar_state
+
 __all__ = [
     "VirtualLeg", "actuator_of", "chain_dofs", "hold_point_still", "leg_ik",
     "set_root_swing_rates",
@@ -142,16 +144,11 @@ class VirtualLeg:
             vz += jz_row[d] * v
         dx = hip[0] - end[0]
         dz = hip[2] - end[2]
-        length_sq = dx * dx + dz * dz
-        length = math.sqrt(length_sq)
         self.end_x = end[0]
         self.end_z = end[2]
         self.dx = dx
         self.dz = dz
-        self.length = length
-        self.angle = math.atan2(dz, dx)
-        self.length_rate = (dx * vx + dz * vz) / length
-        self.angle_rate = (dx * vz - dz * vx) / length_sq
+        self.length, self.angle, self.length_rate, self.angle_rate = polar_state(dx, dz, vx, vz)
         self.jx = [jx_row[d] for d in self.joint_dofs]
         self.jz = [jz_row[d] for d in self.joint_dofs]
 
@@ -162,12 +159,9 @@ class VirtualLeg:
         """
         dx = self.dx
         dz = self.dz
-        inv_l = 1.0 / self.length
-        inv_l2 = inv_l * inv_l
-        return [
-            (dx * jx + dz * jz) * inv_l * radial + (dx * jz - dz * jx) * inv_l2 * tau_alpha
-            for jx, jz in zip(self.jx, self.jz, strict=True)
-        ]
+        length = self.length
+        return [polar_jt_torque(dx, dz, length, jx, jz, radial, tau_alpha)
+                for jx, jz in zip(self.jx, self.jz, strict=True)]
 
     def polar_jacobian(self) -> np.ndarray:
         """Full polar Jacobian rows ``[J_L; J_alpha]``, shape (2, nv) (a new array; after

@@ -41,13 +41,18 @@ from .laws import (
     HALF_PI,
     ControllerState,
     LegLog,
+    ankle_damped,
+    ankle_push_off,
+    ankle_swing,
     apply_polar_jt,
-    clip_beta,
+    clip,
     force_direction,
-    grf_polar,
     polar_to_world,
-    retraction_seven_link,
+    preloaded_rest_length,
+    seven_link_swing_length,
     spring_damper,
+    spring_damper_tracking,
+    stance_law,
     swing_angle_pd,
     vbla_touchdown_angle,
 )
@@ -248,7 +253,7 @@ class SevenLinkController:
         touchdown length plus the preload, so a foot landing on a crest keeps a springy leg."""
         p = self.params
         leg.rest = (p.rest_length if p.stance_preload is None
-                    else max(p.rest_length, leg.leg.length + p.stance_preload))
+                    else preloaded_rest_length(p.rest_length, leg.leg.length, p.stance_preload))
 
     # --- per step ------------------------------------------------------------------------------
     _VIEWS = ("_data", "_qpos", "_qvel", "_sensors", "_site_xpos", "_subtree_com",
@@ -302,8 +307,8 @@ class SevenLinkController:
         sensors = self._sensors
         thr = p.touch_threshold
         # Double support ends when the trailing spring (its own rest length) is unloaded.
-        f0 = p.k * (left.rest - vl0.length) - p.k_d * vl0.length_rate
-        f1 = p.k * (right.rest - vl1.length) - p.k_d * vl1.length_rate
+        f0 = spring_damper(p.k, p.k_d, left.rest, vl0.length, vl0.length_rate, False)
+        f1 = spring_damper(p.k, p.k_d, right.rest, vl1.length, vl1.length_rate, False)
         fsm = self.fsm
         fsm.update(
             (sensors.item(left.heel_adr) > thr, sensors.item(right.heel_adr) > thr),
@@ -328,27 +333,27 @@ class SevenLinkController:
                 self._set_rest(leg)
             if phase in STANCE_PHASES:
                 target = leg.rest
-                radial = spring_damper(p.k, p.k_d, target, vl.length, vl.length_rate)
-                gamma_com = math.atan2(com_z - vl.end_z, com_x - vl.end_x)
-                beta = clip_beta(vl.angle - gamma_com + beta_tilde, vl.angle, p.friction,
-                                 p.beta_margin)
-                tangential = grf_polar(radial, beta)
+                radial, tangential, beta = stance_law(
+                    p.k, p.k_d, target, vl.length, vl.length_rate, vl.angle, vl.end_x,
+                    vl.end_z, com_x, com_z, beta_tilde, p.friction, p.beta_margin)
                 if phase is Phase.PUSH_OFF:
-                    ankle = k_a * (p.push_off_ankle - q_a) - d_a * qd_a
+                    ankle = ankle_push_off(k_a, d_a, p.push_off_ankle, q_a, qd_a)
                 else:  # heel-strike and foot-flat damping
-                    ankle = -d_a * qd_a
+                    ankle = ankle_damped(d_a, qd_a)
             elif phase is Phase.TRAILING:
                 target = leg.rest
-                radial = spring_damper(p.k, p.k_d, target, vl.length, vl.length_rate)
+                radial = spring_damper(p.k, p.k_d, target, vl.length, vl.length_rate, True)
                 tangential = 0.0
-                ankle = k_a * (p.push_off_ankle - q_a) - d_a * qd_a
+                ankle = ankle_push_off(k_a, d_a, p.push_off_ankle, q_a, qd_a)
             else:  # SWING, LIFT_OFF
-                target, target_rate = self._retraction(vl.angle, vl.angle_rate)
-                radial = (p.k * (target - vl.length)
-                          + p.swing_length_damping * (target_rate - vl.length_rate))
+                target, target_rate = seven_link_swing_length(
+                    vl.angle, vl.angle_rate, p.pitch_ref, p.rest_length, p.max_retraction,
+                    p.retraction_window)
+                radial = spring_damper_tracking(p.k, p.swing_length_damping, target,
+                                                target_rate, vl.length, vl.length_rate)
                 tau_alpha = swing_angle_pd(alpha_d, vl.angle, vl.angle_rate, p.c_sw, p.d_sw)
                 tangential = tau_alpha / vl.length
-                ankle = -k_a * (q_a - p.swing_ankle) - d_a * qd_a
+                ankle = ankle_swing(k_a, d_a, p.swing_ankle, q_a, qd_a)
             fx, fz = polar_to_world(vl.angle, radial, tangential)
             log.mode = phase  # a StrEnum: equal to its name string, no .value lookup
             log.foot = lfsm.foot
@@ -364,9 +369,7 @@ class SevenLinkController:
         else:
             self._osc(model, data)
         for leg in self.legs:
-            u = leg.log.ankle_torque
-            ctrl[leg.ankle_act] = (leg.ankle_lo if u < leg.ankle_lo else
-                                   leg.ankle_hi if u > leg.ankle_hi else u)
+            ctrl[leg.ankle_act] = clip(leg.log.ankle_torque, leg.ankle_lo, leg.ankle_hi)
 
         st = self.state
         stance = fsm.stance_leg
@@ -381,24 +384,6 @@ class SevenLinkController:
         st.com_vx = vx
         st.com_vz = vz
         return ctrl
-
-    def _retraction(self, alpha: float, alpha_rate: float) -> tuple[float, float]:
-        """Swing length target ``L_d`` and its rate (thesis cosine profile).
-
-        ``psi`` is the leg angle from the vertical read positive with the foot *behind* the hip
-        (SPEC §6: the other reading does not walk), ``psi_tilde = psi + psi_tilde_d``.
-        """
-        p = self.params
-        psi_tilde = (HALF_PI - alpha) + p.pitch_ref
-        dl = p.max_retraction * p.rest_length
-        target = retraction_seven_link(psi_tilde, p.rest_length, dl, p.retraction_window)
-        half_window = 0.5 * p.retraction_window
-        if -half_window < psi_tilde < half_window:
-            w = 2.0 * math.pi / p.retraction_window
-            rate = 0.5 * dl * w * math.sin(w * psi_tilde) * -alpha_rate
-        else:
-            rate = 0.0
-        return target, rate
 
     def _osc(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
         """Hip and knee torques by constrained OSC; supporting ankles are the constraints."""

@@ -1,9 +1,13 @@
 """The "fast" (numba kernel) reference controllers against the straightforward Python ones.
 
-Equivalence: both implementations are called on the same ``MjData`` at every step of a walk
-(the Python one drives), and on perturbed copies of states recorded along it; torques must agree
-to 1e-9 and the logged internals (modes, steps, stance side, forces) must agree too. Walking:
-the fast implementation walks on its own, as the Python one does in its tests.
+Both implementations call the same laws and FSM rules (controllers/laws.py, controllers/fsm.py;
+the kernels compile them): what these tests compare is the rest, the per-leg dispatch and state
+(Python objects vs flat arrays) and the virtual-leg geometry (``mj_jacSite`` vs the kernels'
+own Jacobian columns, equal to the last bits only). Equivalence: both implementations are called
+on the same ``MjData`` at every step of a walk (the Python one drives), and on perturbed copies
+of states recorded along it; torques must agree to 1e-9 and the logged internals (modes, steps,
+stance side, forces) must agree too. Walking: the fast implementation walks on its own, as the
+Python one does in its tests.
 """
 
 from __future__ import annotations

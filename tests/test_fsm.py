@@ -7,12 +7,25 @@ import sys
 
 import pytest
 from bipedenv.controllers.fsm import (
+    FOOT_ORDER,
+    PH_LIFT_OFF,
+    PH_LOADING,
+    PH_PUSH_OFF,
+    PH_STANCE,
+    PH_SWING,
+    PH_TRAILING,
+    PHASE_ORDER,
     Debounce,
     FootCondition,
     FSMParams,
     GaitFSM,
     LegFSM,
     Phase,
+    advance,
+    debounce,
+    five_link_touchdown,
+    five_link_trailing_ends,
+    foot_code,
     foot_condition,
     thesis_state,
 )
@@ -205,3 +218,43 @@ def test_bad_inputs_raise() -> None:
         LegFSM(DT).reset("stance")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="on_steps"):
         Debounce(0, 1)
+
+
+def test_codes_follow_the_enums() -> None:
+    assert PHASE_ORDER[PH_SWING] is Phase.SWING and PHASE_ORDER[PH_TRAILING] is Phase.TRAILING
+    assert set(PHASE_ORDER) == set(Phase) and set(FOOT_ORDER) == set(FootCondition)
+    for heel in (False, True):
+        for toe in (False, True):
+            assert FOOT_ORDER[foot_code(heel, toe)] is foot_condition(heel, toe)
+
+
+def test_rules_on_codes() -> None:
+    """The transition rule the Python FSM and the kernels share, case by case."""
+    flat, toe_off = foot_code(True, True), foot_code(False, False)
+    kw = {"dt": DT, "loading_timeout": 0.15, "max_trailing_time": 0.25, "max_lift_off_time": 0.1}
+
+    def step(phase: int, foot: int, struck: bool = False, other: bool = False,
+             past: bool = False, force: float = 50.0, t: float = 0.0) -> tuple[int, float, float]:
+        return advance(phase, foot, t, 1.0, struck, other, past, force, **kw)
+
+    assert step(PH_SWING, flat, struck=True) == (PH_LOADING, 0.0, 1.0 + DT)
+    assert step(PH_LOADING, flat)[0] == PH_STANCE
+    assert step(PH_LOADING, flat, past=True)[0] == PH_PUSH_OFF
+    assert step(PH_LOADING, foot_code(True, False), t=0.2)[0] == PH_STANCE  # timeout
+    assert step(PH_STANCE, flat, other=True)[0] == PH_TRAILING
+    assert step(PH_TRAILING, toe_off) == (PH_SWING, 0.0, 0.0)
+    assert step(PH_TRAILING, flat, force=0.0) == (PH_LIFT_OFF, 0.0, 0.0)
+    assert step(PH_LIFT_OFF, flat, t=0.1)[0] == PH_SWING
+    assert step(PH_STANCE, flat, t=0.5) == (PH_STANCE, 0.5 + DT, 1.0 + DT)  # stays
+    assert [debounce(False, c, True, 2, 3) for c in (0, 1)] == [(False, 1), (True, 0)]
+    assert debounce(True, 2, False, 2, 3) == (False, 0)
+    assert debounce(True, 2, True, 2, 3) == (True, 0)
+    # 5-link: touchdown of an extended swing leg ahead of the hip; end of double support
+    assert five_link_touchdown(True, True, 0.2, 0.1, True, True, True)
+    assert not five_link_touchdown(True, True, 0.2, 0.1, True, False, True)
+    assert five_link_touchdown(True, True, 0.2, 0.1, True, False, False)
+    assert not five_link_touchdown(True, True, 0.05, 0.1, True, True, True)
+    assert five_link_trailing_ends(-1.0, True, 0.0, 0.25)
+    assert five_link_trailing_ends(10.0, False, 0.0, 0.25)
+    assert five_link_trailing_ends(10.0, True, 0.3, 0.25)
+    assert not five_link_trailing_ends(10.0, True, 0.1, 0.25)
