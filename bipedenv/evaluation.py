@@ -182,6 +182,11 @@ def _algo_of(path: Path) -> str:
     for algo in _ALGOS:
         if f".{algo}." in module:
             return algo
+    # PPO's MlpPolicy is common.policies.ActorCriticPolicy: tell it by its own settings
+    if "gae_lambda" in data:
+        return "ppo"
+    if "buffer_size" in data:
+        return "sac"
     raise ValueError(f"cannot tell the algorithm of {path} (policy module {module!r}); "
                      f"valid choices: {list(_ALGOS)}")
 
@@ -249,7 +254,15 @@ def load_policy(spec: str, env: gym.Env) -> Policy:
     from stable_baselines3 import PPO, SAC
 
     path = _model_path(spec)
-    algo = {"ppo": PPO, "sac": SAC}[_algo_of(path)]
+    if spec.startswith(PRETRAINED):
+        from bipedenv.policies import pretrained_model
+
+        name = pretrained_model(spec[len(PRETRAINED):]).algo  # the registry says it
+    else:
+        name = _algo_of(path)
+    if name not in _ALGOS:
+        raise ValueError(f"unknown algorithm {name!r} for {spec}; valid choices: {list(_ALGOS)}")
+    algo = {"ppo": PPO, "sac": SAC}[name]
     model = algo.load(path, device="cpu")
     if model.observation_space.shape != env.observation_space.shape:
         raise ValueError(

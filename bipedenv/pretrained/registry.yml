@@ -10,4 +10,19 @@
 #                run normalised observations)
 #   description: one line: what it was trained for, budget and held-out result
 # BIPEDENV_PRETRAINED=/path/to/registry.yml uses another registry (its paths relative to it).
-models: {}
+models:
+  push5-command-ppo:
+    env_id: BTSLIPWalker5LinkPush-v0
+    env_kwargs:
+      action_mode: command
+      residual_scale: 0.2
+      residual_cost_weight: 0.1
+      reference_in_loop: true
+      terrain_scan_points: 8
+    algo: ppo
+    mode: command
+    path: push5-command-ppo
+    description: >-
+      5-link push recovery, command residual (VBLA gain, pitch target, stance stiffness and
+      rest length, minimum swing time), PPO seed 0, 1,001,472 steps, final model; held-out
+      (200 episodes, seeds 2,000,000+): 90.5 % survive vs the reference's 44.0 %
