@@ -8,6 +8,7 @@ bit for bit (tests/test_trajectory_regression.py holds whole trajectories).
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -268,9 +269,9 @@ def test_compiled_laws_are_the_python_laws_bit_for_bit() -> None:
     import bipedenv.controllers.kernels  # noqa: F401  (registers the laws with numba)
     from numba import njit
 
-    @njit
-    def compiled(a: np.ndarray) -> tuple:  # type: ignore[type-arg]
-        no_cone = None if a[18] < 5.0 else a[11]  # None, typed as the kernels' Optional
+    def all_laws(a: Any) -> tuple:  # type: ignore[type-arg]
+        # a[18] < 5 always: None, which numba types as the kernels' Optional friction cone
+        no_cone = None if a[18] < 5.0 else a[11]
         return (laws.stance_law(a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7], a[8], a[9],
                                 a[10], a[11], a[12]),
                 laws.stance_law(a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7], a[8], a[9],
@@ -282,15 +283,10 @@ def test_compiled_laws_are_the_python_laws_bit_for_bit() -> None:
                 laws.polar_state(a[6], a[9], a[13], a[14]),
                 laws.polar_to_world(a[5], a[0], a[1]))
 
+    compiled = njit(all_laws)
+
     def python(a: np.ndarray) -> tuple:  # type: ignore[type-arg]
-        v = [float(x) for x in a]
-        return (laws.stance_law(*v[:13]), laws.stance_law(*v[:11], None, v[12]),
-                laws.vbla_touchdown_angle(v[13], v[14], v[15], v[2], 9.81),
-                laws.seven_link_swing_length(v[5], v[13], -v[10], v[2], 0.2, v[16]),
-                laws.five_link_swing_length(v[5] - HALF_PI, v[17], v[18] > 0.0, False, False,
-                                            v[9], v[2], 0.8, 0.6, v[16], 0.1, True, 0.07),
-                laws.polar_state(v[6], v[9], v[13], v[14]),
-                laws.polar_to_world(v[5], v[0], v[1]))
+        return all_laws([float(x) for x in a])  # plain Python floats through the Python laws
 
     rng = np.random.default_rng(1)
     lo = np.array([5e3, 50, 0.3, 0.28, -1, 1.0, -0.2, -0.05, -0.1, 0.3, -0.5, 0.2, 0.0, -1, -1,
