@@ -51,6 +51,7 @@ import numpy as np
 
 import bipedenv
 from bipedenv.envs.base import BipedEnv
+from bipedenv.robots import ROBOTS
 
 ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "reliability.md"
@@ -256,7 +257,8 @@ FAULTS: tuple[tuple[str, dict[str, Any], Callable[[BipedEnv], None] | None], ...
 
 def physics_cases() -> list[tuple[str, Callable[[], str]]]:
     return [(f"{robot} {mode} {label}", _fault(robot, mode, kwargs, poke))
-            for robot in ("five_link", "seven_link") for mode in ("torque", "residual")
+            # sorted: the case order the report has always had (5-link first)
+            for robot in sorted(ROBOTS) for mode in ("torque", "residual")
             for label, kwargs, poke in FAULTS]
 
 

@@ -406,7 +406,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         raise ValueError("--ray-address needs ray: pip install 'bipedenv[cluster]'")
     env_ids = list(args.env_ids or []) + [sweep.env_id_for(r) for r in args.robots or []]
     if not env_ids:
-        env_ids = [sweep.env_id_for(r) for r in ("seven_link", "five_link")]
+        env_ids = [sweep.env_id_for(r) for r in sweep.ROBOTS]
     runs = sweep.plan(env_ids, args.arms, args.seeds, args.out, **_train_kwargs(args))
     rows = sweep.run_sweep(runs, workers=args.workers, ray_address=args.ray_address,
                            progress=not args.no_progress)

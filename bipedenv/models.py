@@ -14,6 +14,7 @@ from importlib import resources
 import mujoco
 import numpy as np
 
+from bipedenv.robots import ROBOTS, Robot, robot_info
 from bipedenv.terrain import Flat, HeightfieldGrid, HeightProfile, Terrain, sample
 from bipedenv.validation import real
 
@@ -33,58 +34,9 @@ MAX_FRICTION = 10.0
 _TERRAIN_PRIORITY = 1
 
 
-@dataclass(frozen=True)
-class RobotInfo:
-    """Names of everything a controller or env looks up on a robot."""
-
-    name: str
-    sides: tuple[str, str]
-    leg_joints: tuple[str, ...]  # per side, proximal to distal: hip, knee(, ankle)
-    leg_end_site: str  # virtual leg end: the foot (5-link) or the ankle (7-link), per side
-    contact_points: tuple[str, ...]  # foot contact geoms per side: ("foot",) or ("heel", "toe")
-    root_joints: tuple[str, str, str] = ("rootx", "rootz", "rooty")
-    trunk: str = "trunk"
-    hip_site: str = "hip"
-
-    def joint(self, side: str, part: str) -> str:
-        return f"{side}_{part}"
-
-    @property
-    def actuated_joints(self) -> tuple[str, ...]:
-        return tuple(f"{s}_{j}" for s in self.sides for j in self.leg_joints)
-
-    @property
-    def foot_geoms(self) -> tuple[str, ...]:
-        return tuple(f"{s}_{p}" for s in self.sides for p in self.contact_points)
-
-    def leg_end(self, side: str) -> str:
-        return f"{side}_{self.leg_end_site}"
-
-
-_ROBOTS: dict[str, RobotInfo] = {
-    "seven_link": RobotInfo(
-        name="seven_link",
-        sides=("left", "right"),
-        leg_joints=("hip", "knee", "ankle"),
-        leg_end_site="ankle",
-        contact_points=("heel", "toe"),
-    ),
-    "five_link": RobotInfo(
-        name="five_link",
-        sides=("left", "right"),
-        leg_joints=("hip", "knee"),
-        leg_end_site="foot",
-        contact_points=("foot",),
-    ),
-}
-ROBOTS: tuple[str, ...] = tuple(_ROBOTS)
-
-
-def robot_info(robot: str) -> RobotInfo:
-    """Naming of ``robot`` (``"seven_link"`` or ``"five_link"``)."""
-    if robot not in _ROBOTS:
-        raise ValueError(f"unknown robot {robot!r}; valid choices: {list(ROBOTS)}")
-    return _ROBOTS[robot]
+# The robot registry lives in bipedenv.robots (pure data, also read by the controllers and the
+# terrain module); these names are kept here for the models' users.
+RobotInfo = Robot
 
 
 def mjcf_text(name: str) -> str:
@@ -93,9 +45,9 @@ def mjcf_text(name: str) -> str:
 
 
 def _robot_spec(robot: str) -> mujoco.MjSpec:
-    robot_info(robot)
+    info = robot_info(robot)
     includes = {inc: mjcf_text(inc).encode() for inc in _INCLUDES}
-    return mujoco.MjSpec.from_string(mjcf_text(f"{robot}.xml"), include=includes)
+    return mujoco.MjSpec.from_string(mjcf_text(info.mjcf), include=includes)
 
 
 def _add_terrain(spec: mujoco.MjSpec, profile: HeightProfile, friction: float) -> None:

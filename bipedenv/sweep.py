@@ -19,10 +19,12 @@ from pathlib import Path
 from typing import Any
 
 import bipedenv
+from bipedenv import robots
 from bipedenv.evaluation import RUN_FILE
 from bipedenv.training import read_run, train_or_resume
 
-__all__ = ["ARMS", "SweepRun", "env_id_for", "plan", "run_one", "run_sweep", "write_table"]
+__all__ = ["ARMS", "ROBOTS", "SweepRun", "env_id_for", "plan", "run_one", "run_sweep",
+           "write_table"]
 
 # arm -> (algorithm, action mode)
 ARMS: dict[str, tuple[str, str]] = {
@@ -37,6 +39,9 @@ _ROBOT_ENV_IDS: dict[str, tuple[str, ...]] = {
     "seven_link": ("BTSLIPWalkerPush-v0", "BTSLIPWalker7Link-v0"),
     "five_link": ("BTSLIPWalker5LinkPush-v0", "BTSLIPWalker5Link-v0"),
 }
+# The robots a sweep trains by default: the registered robots that have a training env id, in
+# the registry's order (a robot without registered env ids cannot be trained by id).
+ROBOTS: tuple[str, ...] = tuple(r for r in robots.ROBOTS if r in _ROBOT_ENV_IDS)
 _COLUMNS = ("env_id", "arm", "seed", "status", "timesteps", "wall_time_s", "steps_per_s",
             "final_success", "best_success", "out")
 

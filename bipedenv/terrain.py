@@ -22,6 +22,7 @@ from typing import Any, ClassVar
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
+from bipedenv.robots import robot_info
 from bipedenv.validation import flag, integer, real
 
 __all__ = [
@@ -300,10 +301,8 @@ def make_terrain(name: str, **params: Any) -> Terrain:
 
 def thesis_terrain(robot: str) -> ThesisSine:
     """The thesis's sine patch for ``robot``: A = 5 cm for the 5-link, 4 cm for the 7-link."""
-    amplitudes = {"five_link": 0.05, "seven_link": 0.04}
-    if robot not in amplitudes:
-        raise ValueError(f"unknown robot {robot!r}; valid choices: {sorted(amplitudes)}")
-    return ThesisSine(amplitude=amplitudes[robot])
+    # the amplitude is registry data (bipedenv.robots: pure data, so terrain stays below models)
+    return ThesisSine(amplitude=robot_info(robot).thesis_amplitude)
 
 
 @dataclass(frozen=True)

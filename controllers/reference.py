@@ -23,33 +23,30 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from bipedenv.robots import ROBOTS as REGISTERED_ROBOTS
+from bipedenv.robots import robot_info
+
 from .laws import ControllerState
 from .mapping import MAPPINGS, check_mapping
 
 __all__ = ["IMPLEMENTATIONS", "MAPPINGS", "ROBOTS", "ReferenceController", "default_params",
            "set_initial_state"]
 
-# robot -> (module, controller class, parameter class)
-_IMPLEMENTATIONS: dict[str, tuple[str, str, str]] = {
-    "five_link": ("five_link", "FiveLinkController", "FiveLinkParams"),
-    "seven_link": ("seven_link", "SevenLinkController", "SevenLinkParams"),
-}
-ROBOTS: tuple[str, ...] = tuple(_IMPLEMENTATIONS)
+# Alphabetical, not the registry's order: the order fast_bench and the reference benchmark's
+# --robot choices have always listed them in.
+ROBOTS: tuple[str, ...] = tuple(sorted(REGISTERED_ROBOTS))
 IMPLEMENTATIONS: tuple[str, ...] = ("fast", "python")
-# robot -> class of the fast implementation in controllers.fast_controllers
-_FAST: dict[str, str] = {"five_link": "FastFiveLinkController",
-                         "seven_link": "FastSevenLinkController"}
 
 
 def _module(robot: str) -> ModuleType:
-    if robot not in _IMPLEMENTATIONS:
-        raise ValueError(f"unknown robot {robot!r}; valid choices: {list(ROBOTS)}")
-    return importlib.import_module(f"{__package__}.{_IMPLEMENTATIONS[robot][0]}")
+    # the registry names the module; imported on first use (the 7-link's is not needed for the
+    # 5-link)
+    return importlib.import_module(f"{__package__}.{robot_info(robot).controller_module}")
 
 
 def default_params(robot: str) -> Any:
     """The robot's default (thesis-based) parameter dataclass instance."""
-    return getattr(_module(robot), _IMPLEMENTATIONS[robot][2])()
+    return getattr(_module(robot), robot_info(robot).params_class)()
 
 
 def set_initial_state(model: mujoco.MjModel, data: mujoco.MjData, robot: str,
@@ -78,9 +75,9 @@ class ReferenceController:
         if implementation == "fast":
             # imported on first use: numba costs ~0.5 s to import
             fast = importlib.import_module(f"{__package__}.fast_controllers")
-            cls = getattr(fast, _FAST[robot])
+            cls = getattr(fast, robot_info(robot).fast_class)
         else:
-            cls = getattr(module, _IMPLEMENTATIONS[robot][1])
+            cls = getattr(module, robot_info(robot).controller_class)
         self.robot = robot
         self.mapping = mapping
         self.implementation = implementation

@@ -13,9 +13,9 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from bipedenv.controllers.fsm import Phase
 from bipedenv.controllers.reference import ReferenceController, set_initial_state
 from bipedenv.models import BipedModel
+from bipedenv.robots import ROBOTS, robot_info
 
 __all__ = ["ACTION_MODES", "PHASES", "REFERENCE_MODES", "Reference", "phase_names"]
 
@@ -24,18 +24,14 @@ __all__ = ["ACTION_MODES", "PHASES", "REFERENCE_MODES", "Reference", "phase_name
 ACTION_MODES: tuple[str, ...] = ("torque", "residual", "command")
 # The modes whose applied torques are the reference's (plus the residual): it runs in the loop.
 REFERENCE_MODES: tuple[str, ...] = ("residual", "command")
-# Leg modes of each robot's controller, in gait-cycle order (the one-hot order in observations).
-PHASES: dict[str, tuple[str, ...]] = {
-    "five_link": ("swing", "stance", "trailing"),
-    "seven_link": tuple(p.value for p in (Phase.SWING, Phase.LOADING, Phase.STANCE,
-                                          Phase.PUSH_OFF, Phase.TRAILING, Phase.LIFT_OFF)),
-}
+# Leg modes of each robot's controller, in gait-cycle order (the one-hot order in observations):
+# the registry's (bipedenv.robots).
+PHASES: dict[str, tuple[str, ...]] = {r: robot_info(r).leg_modes for r in ROBOTS}
 
 
 def phase_names(robot: str) -> tuple[str, ...]:
-    if robot not in PHASES:
-        raise ValueError(f"unknown robot {robot!r}; valid choices: {sorted(PHASES)}")
-    return PHASES[robot]
+    """The leg modes of ``robot``'s controller, in gait-cycle order."""
+    return robot_info(robot).leg_modes
 
 
 class Reference:
