@@ -35,17 +35,22 @@ from .fsm import (
     stance_leg,
 )
 from .laws import ControllerState
+from .layout import pack
 from .legs import VirtualLeg, chain_dofs
 from .seven_link import SevenLinkController, SevenLinkParams
 
-__all__ = ["COMMANDS", "FastFiveLinkController", "FastSevenLinkController"]
+__all__ = ["COMMANDS", "COMMAND_FIELDS", "FastFiveLinkController", "FastSevenLinkController"]
 
 # The reference's commands (the planner-level settings a "command"-mode action offsets), one
 # name per setting shared by both robots: the VBLA touchdown gain mu (foot placement), the
 # trunk-pitch target of force-direction control, the stance leg's stiffness and rest length,
-# the minimum swing time (step timing). Each robot class maps them to its kernel parameters.
+# the minimum swing time (step timing). COMMAND_FIELDS names the parameter each offsets.
 COMMANDS: tuple[str, ...] = ("touchdown_mu", "pitch_target", "stiffness", "rest_length",
                              "min_swing_time")
+# The parameter field (both robots' dataclasses share the names) each command offsets.
+COMMAND_FIELDS: dict[str, str] = {"touchdown_mu": "mu", "pitch_target": "pitch_ref",
+                                  "stiffness": "k", "rest_length": "rest_length",
+                                  "min_swing_time": "min_swing_time"}
 
 _VIEWS = ("_data", "_args")
 
@@ -143,12 +148,12 @@ class _FastMixin(ABC):
         iv[K.I5_HIP_SITE] = hip_site
         return iv
 
-    _command_slots: tuple[int, ...]  # kernel parameter index of each of COMMANDS
+    _layout: Any  # the kernel's parameter layout (controllers.layout.kernel_layout)
 
     @property
     def command_slots(self) -> np.ndarray:
         """Index into :attr:`kernel_params` of each of :data:`COMMANDS`."""
-        return np.array(self._command_slots, dtype=np.int64)
+        return np.array([self._layout[COMMAND_FIELDS[c]] for c in COMMANDS], dtype=np.int64)
 
     @property
     def kernel_params(self) -> np.ndarray:
@@ -199,7 +204,7 @@ class FastFiveLinkController(_FastMixin, FiveLinkController):
     """:class:`~controllers.five_link.FiveLinkController` ("jt" mapping) as one numba kernel."""
 
     _step = staticmethod(K.five_link_step)
-    _command_slots = (K.P5_MU, K.P5_PITCH_REF, K.P5_K, K.P5_L0, K.P5_MIN_SWING)
+    _layout = K.P5
 
     def __init__(self, model: mujoco.MjModel, params: FiveLinkParams | None = None,
                  mapping: str = "jt") -> None:
@@ -220,14 +225,7 @@ class FastFiveLinkController(_FastMixin, FiveLinkController):
             iv[b + K.L5_JPOS0], iv[b + K.L5_JPOS1] = rows[i]
         self._iv = iv
         self._fv = np.zeros(K.F5_N)
-        self._p = np.array([
-            p.k, p.k_d, p.rest_length, p.c, p.d, p.c_sw, p.d_sw, p.mu, p.pitch_ref,
-            p.retracted_fraction, p.scuff_fraction, float(p.touchdown_extended_only),
-            p.swing_clearance, p.extend_angle, p.extend_lead, p.preload_max, p.preload_min,
-            p.rest_ramp_time, float(p.friction is not None),
-            0.0 if p.friction is None else p.friction, p.beta_margin, p.touch_threshold,
-            p.min_swing_time, p.max_trailing_time, self.gravity], dtype=np.float64)
-        assert self._p.size == K.P5_N
+        self._p = pack(K.P5, p, gravity=self.gravity)
         self.reset()
 
     def reset(self) -> None:
@@ -273,20 +271,18 @@ class FastSevenLinkController(_FastMixin, SevenLinkController):
     as one numba kernel."""
 
     _step = staticmethod(K.seven_link_step)
-    _command_slots = (K.P7_MU, K.P7_TRUNK_ANGLE, K.P7_K, K.P7_L0, K.P7_MIN_SWING)
+    _layout = K.P7
 
     def __init__(self, model: mujoco.MjModel, params: SevenLinkParams | None = None,
                  mapping: str = "jt") -> None:
         self._pre_init(mapping)
         super().__init__(model, params, mapping)
         p = self.params
-        fp = p.fsm
         debounce = self.fsm.legs[0].heel  # the FSM's own step counts (same for heel and toe)
         rows = self._pack(model, [leg.leg for leg in self.legs])
         iv = self._new_iv(K.I7_N, self.hip_site)
         iv[K.I7_ON_STEPS] = debounce.on_steps
         iv[K.I7_OFF_STEPS] = debounce.off_steps
-        iv[K.I7_HAS_PRELOAD] = p.stance_preload is not None
         for i, leg in enumerate(self.legs):
             if leg.leg.hip_site != self.hip_site:
                 raise ValueError("both legs must use the hip site")
@@ -303,15 +299,7 @@ class FastSevenLinkController(_FastMixin, SevenLinkController):
             iv[b + K.L7_JPOS0], iv[b + K.L7_JPOS1] = rows[i]
         self._iv = iv
         self._fv = np.zeros(K.F7_N)
-        self._p = np.array([
-            p.k, p.k_d, p.rest_length, p.c, p.d, p.mu, p.k_a, p.ankle_damping, p.max_retraction,
-            p.retraction_window, p.pitch_ref, p.swing_ankle, p.push_off_ankle, p.c_sw, p.d_sw,
-            p.swing_length_damping, 0.0 if p.stance_preload is None else p.stance_preload,
-            float(p.friction is not None), 0.0 if p.friction is None else p.friction,
-            p.beta_margin, p.touch_threshold, self.gravity, self.fsm.legs[0].dt,
-            fp.min_swing_time, fp.loading_timeout, fp.max_trailing_time, fp.max_lift_off_time,
-        ], dtype=np.float64)
-        assert self._p.size == K.P7_N
+        self._p = pack(K.P7, p, gravity=self.gravity, dt=self.fsm.legs[0].dt)
         # The FSM runs in the kernel; the Python one would only go stale.
         del self.fsm
         for i in range(2):

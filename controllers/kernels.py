@@ -33,7 +33,7 @@ from numba import njit
 from numba.core.errors import NumbaIRAssumptionWarning
 from numba.extending import register_jitable
 
-from . import fsm, laws, numba_cache
+from . import five_link, fsm, laws, layout, numba_cache, seven_link
 from .fsm import (
     MODE_STANCE,
     MODE_SWING,
@@ -75,8 +75,10 @@ from .laws import (
 
 __all__ = ["SOURCES", "five_link_step", "seven_link_step"]
 
-# The files whose code these kernels compile (a compiled caller of the kernels depends on all).
-SOURCES: tuple[str, ...] = (__file__, laws.__file__, fsm.__file__)
+# The files whose code these kernels compile (a compiled caller of the kernels depends on all):
+# the laws, the FSM rules, and the parameter dataclasses their parameter layouts come from.
+SOURCES: tuple[str, ...] = (__file__, laws.__file__, fsm.__file__, layout.__file__,
+                            five_link.__file__, seven_link.__file__)
 numba_cache.depends_on(__file__, *SOURCES[1:])
 
 
@@ -241,12 +243,8 @@ I5_LEG_N = 12  # count, extended, scuffed
 I5_N = I5_LEG0 + 2 * I5_LEG_N
 # leg modes: the codes of controllers.fsm (MODE_*)
 
-# float params (float64)
-(P5_K, P5_KD, P5_L0, P5_C, P5_D, P5_CSW, P5_DSW, P5_MU, P5_PITCH_REF, P5_RETRACTED, P5_SCUFF,
- P5_TD_EXT_ONLY, P5_CLEARANCE, P5_EXTEND_ANGLE, P5_EXTEND_LEAD, P5_PRELOAD_MAX, P5_PRELOAD_MIN,
- P5_RAMP, P5_HAS_FRICTION, P5_FRICTION, P5_MARGIN, P5_TOUCH, P5_MIN_SWING, P5_TRAIL_TIMEOUT,
- P5_G) = range(25)
-P5_N = 25
+# float params (float64): a slot per FiveLinkParams field (controllers.layout), then gravity
+P5 = layout.kernel_layout("P5", five_link.FiveLinkParams, extras=("gravity",), module=__name__)
 
 # float state (float64): globals then per leg (since, rest, td_time)
 F5_TIME, F5_ALPHA_D, F5_PITCH, F5_PITCH_RATE, F5_VX, F5_VZ = range(6)
@@ -258,13 +256,14 @@ F5_N = F5_LEG0 + 2 * F5_LEG_N
 
 @njit(cache=True, inline="always")
 def _rest_now5(fv: np.ndarray, fl: int, p: np.ndarray, t: float) -> float:
-    return ramped_rest_length(fv[fl + S5_REST], p[P5_L0], p[P5_RAMP], t - fv[fl + S5_TD])
+    return ramped_rest_length(fv[fl + S5_REST], p[P5.rest_length], p[P5.rest_ramp_time],
+                              t - fv[fl + S5_TD])
 
 
 @njit(cache=True, inline="always")
 def _stance_rest5(p: np.ndarray, touchdown_length: float) -> float:
-    return five_link_stance_rest(p[P5_L0], touchdown_length, p[P5_PRELOAD_MAX],
-                                 p[P5_PRELOAD_MIN])
+    return five_link_stance_rest(p[P5.rest_length], touchdown_length, p[P5.preload_max],
+                                 p[P5.preload_min])
 
 
 @njit(cache=True)
@@ -280,8 +279,9 @@ def five_link_step(t: float, qpos: np.ndarray, qvel: np.ndarray, sensordata: np.
         b = I5_LEG0 + i * I5_LEG_N
         _leg_geometry(i, hip_site, iv[b + L5_END], chain[i], iv[b + L5_NCHAIN],
                       iv[b + L5_JPOS0], iv[b + L5_JPOS1], site_xpos, xanchor, xaxis, qvel, geo)
-        _debounce(iv, b + L5_CONTACT, b + L5_COUNT, sensordata[iv[b + L5_TOUCH]] > p[P5_TOUCH],
-                  iv[I5_DEBOUNCE], iv[I5_DEBOUNCE])
+        _debounce(iv, b + L5_CONTACT, b + L5_COUNT,
+                  sensordata[iv[b + L5_TOUCH]] > p[P5.touch_threshold], iv[I5_DEBOUNCE],
+                  iv[I5_DEBOUNCE])
     if iv[I5_STARTED] == 0:
         # the lower foot (larger hip-to-foot height) is the stance foot
         s = 0 if geo[G_DZ] >= geo[GEO_N + G_DZ] else 1
@@ -307,7 +307,7 @@ def five_link_step(t: float, qpos: np.ndarray, qvel: np.ndarray, sensordata: np.
     com_z = subtree_com[trunk3 + 2]
     pitch = qpos[iv[I5_PITCH_QPOS]]
     pitch_rate = qvel[iv[I5_PITCH_DOF]]
-    alpha_d = vbla_touchdown_angle(vx, vz, p[P5_MU], p[P5_L0], p[P5_G])
+    alpha_d = vbla_touchdown_angle(vx, vz, p[P5.mu], p[P5.rest_length], p[P5.gravity])
 
     # --- transitions (FiveLinkController._transitions) ---
     for i in range(2):
@@ -315,10 +315,10 @@ def five_link_step(t: float, qpos: np.ndarray, qvel: np.ndarray, sensordata: np.
         fl = F5_LEG0 + i * F5_LEG_N
         if iv[b + L5_MODE] == MODE_TRAILING:
             g = i * GEO_N
-            force = spring_damper(p[P5_K], p[P5_KD], _rest_now5(fv, fl, p, t), geo[g + G_L],
+            force = spring_damper(p[P5.k], p[P5.k_d], _rest_now5(fv, fl, p, t), geo[g + G_L],
                                   geo[g + G_LR], False)
             if five_link_trailing_ends(force, iv[b + L5_CONTACT] != 0, t - fv[fl + S5_SINCE],
-                                       p[P5_TRAIL_TIMEOUT]):
+                                       p[P5.max_trailing_time]):
                 iv[b + L5_MODE] = MODE_SWING
                 fv[fl + S5_SINCE] = t
                 iv[b + L5_EXT] = 0
@@ -328,8 +328,8 @@ def five_link_step(t: float, qpos: np.ndarray, qvel: np.ndarray, sensordata: np.
         fl = F5_LEG0 + i * F5_LEG_N
         g = i * GEO_N
         if five_link_touchdown(iv[b + L5_MODE] == MODE_SWING, iv[b + L5_CONTACT] != 0,
-                               t - fv[fl + S5_SINCE], p[P5_MIN_SWING], geo[g + G_A] > HALF_PI,
-                               iv[b + L5_EXT] != 0, p[P5_TD_EXT_ONLY] != 0.0):
+                               t - fv[fl + S5_SINCE], p[P5.min_swing_time], geo[g + G_A] > HALF_PI,
+                               iv[b + L5_EXT] != 0, p[P5.touchdown_extended_only] != 0.0):
             bo = I5_LEG0 + (1 - i) * I5_LEG_N
             fo = F5_LEG0 + (1 - i) * F5_LEG_N
             if iv[bo + L5_MODE] == MODE_STANCE:
@@ -360,9 +360,9 @@ def five_link_step(t: float, qpos: np.ndarray, qvel: np.ndarray, sensordata: np.
                 support_dz = dz
             have_support = True
 
-    k = p[P5_K]
-    kd = p[P5_KD]
-    l0 = p[P5_L0]
+    k = p[P5.k]
+    kd = p[P5.k_d]
+    l0 = p[P5.rest_length]
     for i in range(2):
         b = I5_LEG0 + i * I5_LEG_N
         fl = F5_LEG0 + i * F5_LEG_N
@@ -375,10 +375,10 @@ def five_link_step(t: float, qpos: np.ndarray, qvel: np.ndarray, sensordata: np.
         beta = 0.0
         if mode == MODE_STANCE:
             target = _rest_now5(fv, fl, p, t)
-            beta_tilde = force_direction(pitch - p[P5_PITCH_REF], pitch_rate, p[P5_C], p[P5_D])
+            beta_tilde = force_direction(pitch - p[P5.pitch_ref], pitch_rate, p[P5.c], p[P5.d])
             radial, tangential, beta = stance_law(
                 k, kd, target, length, length_rate, angle, geo[g + G_EX], geo[g + G_EZ], com_x,
-                com_z, beta_tilde, _friction(p[P5_HAS_FRICTION], p[P5_FRICTION]), p[P5_MARGIN])
+                com_z, beta_tilde, _friction(p[P5.has_friction], p[P5.friction]), p[P5.beta_margin])
         elif mode == MODE_TRAILING:
             target = _rest_now5(fv, fl, p, t)
             radial = spring_damper(k, kd, target, length, length_rate, True)
@@ -386,12 +386,13 @@ def five_link_step(t: float, qpos: np.ndarray, qvel: np.ndarray, sensordata: np.
         else:
             target, extended, scuffed = five_link_swing_length(
                 angle - HALF_PI, alpha_d, iv[b + L5_CONTACT] != 0, iv[b + L5_EXT] != 0,
-                iv[b + L5_SCUFF] != 0, support_dz, l0, p[P5_RETRACTED], p[P5_SCUFF],
-                p[P5_EXTEND_ANGLE], p[P5_EXTEND_LEAD], p[P5_TD_EXT_ONLY] != 0.0, p[P5_CLEARANCE])
+                iv[b + L5_SCUFF] != 0, support_dz, l0, p[P5.retracted_fraction],
+                p[P5.scuff_fraction], p[P5.extend_angle], p[P5.extend_lead],
+                p[P5.touchdown_extended_only] != 0.0, p[P5.swing_clearance])
             iv[b + L5_EXT] = 1 if extended else 0
             iv[b + L5_SCUFF] = 1 if scuffed else 0
             radial = spring_damper(k, kd, target, length, length_rate, False)
-            tau_alpha = swing_angle_pd(alpha_d, angle, angle_rate, p[P5_CSW], p[P5_DSW])
+            tau_alpha = swing_angle_pd(alpha_d, angle, angle_rate, p[P5.c_sw], p[P5.d_sw])
             tangential = tau_alpha / length
         o = i * LOG_N
         log[o + LG_MODE] = mode
@@ -408,20 +409,18 @@ def five_link_step(t: float, qpos: np.ndarray, qvel: np.ndarray, sensordata: np.
 
 # int config / state (int64)
 (I7_TRUNK, I7_PITCH_QPOS, I7_PITCH_DOF, I7_HIP_SITE, I7_STARTED, I7_TOUCHDOWNS, I7_ON_STEPS,
- I7_OFF_STEPS, I7_HAS_PRELOAD) = range(9)
-I7_LEG0 = 9
+ I7_OFF_STEPS) = range(8)
+I7_LEG0 = 8
 I7_LEG_N = 20
 (L7_END, L7_HEEL_ADR, L7_TOE_ADR, L7_TOE_SITE, L7_ANKLE_QPOS, L7_ANKLE_DOF, L7_ACT0, L7_ACT1,
  L7_ANKLE_ACT, L7_NCHAIN, L7_JPOS0, L7_JPOS1, L7_PHASE, L7_HEEL, L7_HEEL_COUNT, L7_TOE,
  L7_TOE_COUNT, L7_FOOT, L7_STRUCK) = range(19)
 I7_N = I7_LEG0 + 2 * I7_LEG_N
 
-# float params (float64)
-(P7_K, P7_KD, P7_L0, P7_C, P7_D, P7_MU, P7_KA, P7_DA, P7_MAX_RETRACTION, P7_WINDOW,
- P7_TRUNK_ANGLE, P7_SWING_ANKLE, P7_PUSH_OFF_ANKLE, P7_CSW, P7_DSW, P7_SWING_LD, P7_PRELOAD,
- P7_HAS_FRICTION, P7_FRICTION, P7_MARGIN, P7_TOUCH, P7_G, P7_DT, P7_MIN_SWING, P7_LOADING_TIMEOUT,
- P7_MAX_TRAILING, P7_MAX_LIFT_OFF) = range(27)
-P7_N = 27
+# float params (float64): a slot per SevenLinkParams field (its FSMParams' flattened), then
+# gravity and the FSM's control step
+P7 = layout.kernel_layout("P7", seven_link.SevenLinkParams, extras=("gravity", "dt"),
+                          module=__name__)
 
 # float state (float64): globals then per leg (rest, phase_time, swing_time)
 F7_TIME, F7_ALPHA_D, F7_PITCH, F7_PITCH_RATE, F7_VX, F7_VZ = range(6)
@@ -439,7 +438,7 @@ def seven_link_fsm_reset(iv: np.ndarray, fv: np.ndarray, p: np.ndarray, leg: int
     """:meth:`controllers.fsm.LegFSM.reset` with the contacts the phase implies."""
     b = I7_LEG0 + leg * I7_LEG_N
     fl = F7_LEG0 + leg * F7_LEG_N
-    down, swing_time = reset_state(phase, p[P7_MIN_SWING])
+    down, swing_time = reset_state(phase, p[P7.min_swing_time])
     iv[b + L7_HEEL] = 1 if down else 0
     iv[b + L7_HEEL_COUNT] = 0
     iv[b + L7_TOE] = 1 if down else 0
@@ -460,8 +459,8 @@ def _advance7(iv: np.ndarray, fv: np.ndarray, p: np.ndarray, leg: int, struck: b
     iv[b + L7_STRUCK] = 1 if struck else 0
     phase, phase_time, swing_time = advance(
         iv[b + L7_PHASE], iv[b + L7_FOOT], fv[fl + S7_PHASE_TIME], fv[fl + S7_SWING_TIME],
-        struck, other_struck, com_past_toe, spring_force, p[P7_DT], p[P7_LOADING_TIMEOUT],
-        p[P7_MAX_TRAILING], p[P7_MAX_LIFT_OFF])
+        struck, other_struck, com_past_toe, spring_force, p[P7.dt], p[P7.loading_timeout],
+        p[P7.max_trailing_time], p[P7.max_lift_off_time])
     iv[b + L7_PHASE] = phase
     fv[fl + S7_PHASE_TIME] = phase_time
     fv[fl + S7_SWING_TIME] = swing_time
@@ -469,11 +468,11 @@ def _advance7(iv: np.ndarray, fv: np.ndarray, p: np.ndarray, leg: int, struck: b
 
 @njit(cache=True, inline="always")
 def _set_rest7(fv: np.ndarray, iv: np.ndarray, p: np.ndarray, leg: int, length: float) -> None:
-    if iv[I7_HAS_PRELOAD] != 0:
-        fv[F7_LEG0 + leg * F7_LEG_N + S7_REST] = preloaded_rest_length(p[P7_L0], length,
-                                                                       p[P7_PRELOAD])
+    if p[P7.has_stance_preload] != 0.0:
+        fv[F7_LEG0 + leg * F7_LEG_N + S7_REST] = preloaded_rest_length(p[P7.rest_length], length,
+                                                                       p[P7.stance_preload])
     else:
-        fv[F7_LEG0 + leg * F7_LEG_N + S7_REST] = p[P7_L0]
+        fv[F7_LEG0 + leg * F7_LEG_N + S7_REST] = p[P7.rest_length]
 
 
 @njit(cache=True)
@@ -505,10 +504,10 @@ def seven_link_step(t: float, qpos: np.ndarray, qvel: np.ndarray, sensordata: np
     hip_x = site_xpos[3 * hip_site]
     pitch = qpos[iv[I7_PITCH_QPOS]]
     pitch_rate = qvel[iv[I7_PITCH_DOF]]
-    thr = p[P7_TOUCH]
-    k = p[P7_K]
-    kd = p[P7_KD]
-    l0 = p[P7_L0]
+    thr = p[P7.touch_threshold]
+    k = p[P7.k]
+    kd = p[P7.k_d]
+    l0 = p[P7.rest_length]
 
     # --- GaitFSM.update ---
     on_steps = iv[I7_ON_STEPS]
@@ -525,7 +524,7 @@ def seven_link_step(t: float, qpos: np.ndarray, qvel: np.ndarray, sensordata: np
         iv[b + L7_FOOT] = foot_code(heel, toe)
         ready = touchdown_ready(iv[b + L7_PHASE], iv[b + L7_FOOT],
                                 geo[i * GEO_N + G_EX] > hip_x, fv[fl + S7_SWING_TIME],
-                                p[P7_MIN_SWING])
+                                p[P7.min_swing_time])
         if i == 0:
             ready0 = ready
         else:
@@ -542,11 +541,11 @@ def seven_link_step(t: float, qpos: np.ndarray, qvel: np.ndarray, sensordata: np
         else:
             _advance7(iv, fv, p, 1, ready1, ready0, com_past, spring)
 
-    alpha_d = vbla_touchdown_angle(vx, vz, p[P7_MU], l0, p[P7_G])
-    beta_tilde = force_direction(pitch - p[P7_TRUNK_ANGLE], pitch_rate, p[P7_C], p[P7_D])
-    friction = _friction(p[P7_HAS_FRICTION], p[P7_FRICTION])
-    k_a = p[P7_KA]
-    d_a = p[P7_DA]
+    alpha_d = vbla_touchdown_angle(vx, vz, p[P7.mu], l0, p[P7.gravity])
+    beta_tilde = force_direction(pitch - p[P7.pitch_ref], pitch_rate, p[P7.c], p[P7.d])
+    friction = _friction(p[P7.has_friction], p[P7.friction])
+    k_a = p[P7.k_a]
+    d_a = p[P7.ankle_damping]
     for i in range(2):
         b = I7_LEG0 + i * I7_LEG_N
         g = i * GEO_N
@@ -565,24 +564,25 @@ def seven_link_step(t: float, qpos: np.ndarray, qvel: np.ndarray, sensordata: np
             target = rest
             radial, tangential, beta = stance_law(
                 k, kd, target, length, length_rate, angle, geo[g + G_EX], geo[g + G_EZ], com_x,
-                com_z, beta_tilde, friction, p[P7_MARGIN])
+                com_z, beta_tilde, friction, p[P7.beta_margin])
             if phase == PH_PUSH_OFF:
-                ankle = ankle_push_off(k_a, d_a, p[P7_PUSH_OFF_ANKLE], q_a, qd_a)
+                ankle = ankle_push_off(k_a, d_a, p[P7.push_off_ankle], q_a, qd_a)
             else:  # heel-strike and foot-flat damping
                 ankle = ankle_damped(d_a, qd_a)
         elif phase == PH_TRAILING:
             target = rest
             radial = spring_damper(k, kd, target, length, length_rate, True)
             tangential = 0.0
-            ankle = ankle_push_off(k_a, d_a, p[P7_PUSH_OFF_ANKLE], q_a, qd_a)
+            ankle = ankle_push_off(k_a, d_a, p[P7.push_off_ankle], q_a, qd_a)
         else:  # SWING, LIFT_OFF
             target, target_rate = seven_link_swing_length(
-                angle, angle_rate, p[P7_TRUNK_ANGLE], l0, p[P7_MAX_RETRACTION], p[P7_WINDOW])
-            radial = spring_damper_tracking(k, p[P7_SWING_LD], target, target_rate, length,
-                                            length_rate)
-            tau_alpha = swing_angle_pd(alpha_d, angle, angle_rate, p[P7_CSW], p[P7_DSW])
+                angle, angle_rate, p[P7.pitch_ref], l0, p[P7.max_retraction],
+                p[P7.retraction_window])
+            radial = spring_damper_tracking(k, p[P7.swing_length_damping], target, target_rate,
+                                            length, length_rate)
+            tau_alpha = swing_angle_pd(alpha_d, angle, angle_rate, p[P7.c_sw], p[P7.d_sw])
             tangential = tau_alpha / length
-            ankle = ankle_swing(k_a, d_a, p[P7_SWING_ANKLE], q_a, qd_a)
+            ankle = ankle_swing(k_a, d_a, p[P7.swing_ankle], q_a, qd_a)
         o = i * LOG_N
         log[o + LG_MODE] = phase
         log[o + LG_HEEL] = iv[b + L7_HEEL]
