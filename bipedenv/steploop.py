@@ -33,12 +33,13 @@ from numba import njit, types
 from numba.core.extending import intrinsic
 
 from bipedenv.controllers import numba_cache
-from bipedenv.controllers.kernels import SOURCES, add_clip, five_link_step, seven_link_step
+from bipedenv.controllers.kernels import KERNEL_CODES, SOURCES, add_clip, robot_step
 
 __all__ = ["AVAILABLE", "ROBOT_CODES", "StepLoop", "time_view"]
 
-# Which kernel the loop calls: 0 none (torque mode without the reference), 5 or 7 links.
-ROBOT_CODES: dict[str, int] = {"five_link": 5, "seven_link": 7}
+# Which kernel the loop calls (controllers.kernels.KERNEL_CODES); 0: none (torque mode without
+# the reference).
+ROBOT_CODES: dict[str, int] = KERNEL_CODES
 
 
 def _load_library() -> ctypes.CDLL | None:
@@ -139,14 +140,8 @@ def _loop(fns: np.ndarray, m: int, d: int, nstep: int, robot: int, residual: boo
         _call_md(fns[0], m, d)
         if robot != 0:
             _call_md(fns[2], m, d)
-            if robot == 5:
-                five_link_step(time[0], qpos, qvel, sensordata, site_xpos, xanchor, xaxis,
-                               subtree_com, subtree_linvel, chain, ctrlrange, p, iv, fv, geo,
-                               log, ref)
-            else:
-                seven_link_step(time[0], qpos, qvel, sensordata, site_xpos, xanchor, xaxis,
-                                subtree_com, subtree_linvel, chain, ctrlrange, p, iv, fv, geo,
-                                log, ref)
+            robot_step(robot, time[0], qpos, qvel, sensordata, site_xpos, xanchor, xaxis,
+                       subtree_com, subtree_linvel, chain, ctrlrange, p, iv, fv, geo, log, ref)
         if residual:
             add_clip(ref, offset, lo, hi, applied[k], ctrl)
         _call_md(fns[1], m, d)

@@ -73,7 +73,7 @@ from .laws import (
     vbla_touchdown_angle,
 )
 
-__all__ = ["SOURCES", "five_link_step", "seven_link_step"]
+__all__ = ["KERNEL_CODES", "SOURCES", "five_link_step", "robot_step", "seven_link_step"]
 
 # The files whose code these kernels compile (a compiled caller of the kernels depends on all):
 # the laws, the FSM rules, and the parameter dataclasses their parameter layouts come from.
@@ -608,3 +608,24 @@ def add_clip(a: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray, out: 
         v = clip(a[j] + b[j], lo[j], hi[j])
         out[j] = v
         out2[j] = v
+
+
+# ================================ dispatch ======================================================
+# Each robot's kernel by code (0: none). bipedenv.steploop's compiled loop calls robot_step, so a
+# new robot's kernel is added here (kernel, code, branch) and nowhere else.
+KERNEL_CODES: dict[str, int] = {"five_link": 5, "seven_link": 7}
+
+
+@njit(cache=True, inline="always")
+def robot_step(code: int, t: float, qpos: np.ndarray, qvel: np.ndarray,
+               sensordata: np.ndarray, site_xpos: np.ndarray, xanchor: np.ndarray,
+               xaxis: np.ndarray, subtree_com: np.ndarray, subtree_linvel: np.ndarray,
+               chain: np.ndarray, ctrlrange: np.ndarray, p: np.ndarray, iv: np.ndarray,
+               fv: np.ndarray, geo: np.ndarray, log: np.ndarray, ctrl: np.ndarray) -> None:
+    """The kernel of robot ``code`` (:data:`KERNEL_CODES`) on the same arguments."""
+    if code == 5:
+        five_link_step(t, qpos, qvel, sensordata, site_xpos, xanchor, xaxis, subtree_com,
+                       subtree_linvel, chain, ctrlrange, p, iv, fv, geo, log, ctrl)
+    elif code == 7:
+        seven_link_step(t, qpos, qvel, sensordata, site_xpos, xanchor, xaxis, subtree_com,
+                        subtree_linvel, chain, ctrlrange, p, iv, fv, geo, log, ctrl)

@@ -139,3 +139,14 @@ def test_registry_is_pure_data_and_layers_hold() -> None:
         for name in _imported_modules(path):
             assert not name.startswith(("gymnasium", "bipedenv.envs", "bipedenv.models")), (
                 f"{path.name} imports {name}")
+
+
+def test_every_robot_has_a_compiled_kernel_and_loop_code() -> None:
+    from bipedenv.controllers.kernels import KERNEL_CODES
+
+    from bipedenv.steploop import ROBOT_CODES
+
+    assert set(KERNEL_CODES) == set(robots.ROBOTS)
+    assert ROBOT_CODES is KERNEL_CODES
+    assert 0 not in KERNEL_CODES.values()  # 0 is the loop's "no controller"
+    assert len(set(KERNEL_CODES.values())) == len(KERNEL_CODES)
