@@ -153,14 +153,6 @@ class Outcome:
     touchdowns: tuple[float, ...]
 
 
-def set_pushes(env: Any, pushes: Sequence[Push]) -> None:
-    """Replace the explicit pushes of ``env``'s episode in place (a snapshot copy's: the env
-    has no setter, so through the episode state that its pickling exposes; the push body,
-    the trunk, is the task's random-push body, already set up at construction)."""
-    generator = env.unwrapped.__getstate__()["episode"]["pushes"]
-    generator.schedule = tuple(pushes)
-
-
 class PolicyRunner:
     """Plays episodes of one policy on one push task, ``batch`` envs at a time (one policy
     call per batch step)."""
@@ -232,7 +224,7 @@ class PolicyRunner:
         def start(push: Push) -> tuple[Any, np.ndarray]:
             snap, snap_obs = snapshots[push.time]
             child = copy.deepcopy(snap)
-            set_pushes(child, (push,))
+            child.unwrapped.set_pushes((push,))
             return child, snap_obs.copy()
 
         try:

@@ -12,7 +12,7 @@ from bipedenv.controllers.fast_controllers import COMMANDS
 
 import bipedenv
 from bipedenv.envs.base import command_bounds
-from bipedenv.envs.pushes import PushGenerator
+from bipedenv.envs.pushes import Push, PushGenerator
 
 
 def _generator(**kwargs: object) -> PushGenerator:
@@ -152,3 +152,36 @@ def test_push_task_ids() -> None:
         env = gym.make(env_id)
         assert env.unwrapped.robot == robot and env.unwrapped.terrain.is_random
         env.close()
+
+
+def test_set_pushes_mid_episode_is_the_env_built_with_them() -> None:
+    push = Push(time=0.6, force=(-80.0, 0.0), duration=0.2)
+    a = gym.make("BTSLIPWalker5Link-v0", pushes=[push])
+    b = gym.make("BTSLIPWalker5Link-v0")
+    oa, _ = a.reset(seed=3)
+    ob, _ = b.reset(seed=3)
+    for _ in range(30):  # 0.3 s unpushed, then the schedule changes
+        oa = a.step(np.zeros(4))[0]
+        ob = b.step(np.zeros(4))[0]
+    assert b.unwrapped.pushes == ()
+    b.unwrapped.set_pushes([{"time": 0.6, "force": [-80.0, 0.0], "duration": 0.2}])
+    assert b.unwrapped.pushes == (push,)
+    pushed = 0
+    for _ in range(60):
+        ra = a.step(np.zeros(4))
+        rb = b.step(np.zeros(4))
+        np.testing.assert_array_equal(ra[0], rb[0])
+        np.testing.assert_array_equal(ra[4]["push_force"], rb[4]["push_force"])
+        pushed += bool(rb[4]["push_force"][0] != 0.0)
+    assert pushed == 20  # 0.2 s of 10 ms policy steps
+    b.unwrapped.set_pushes([])
+    assert b.unwrapped.pushes == ()
+
+
+def test_set_pushes_checks_its_argument() -> None:
+    env = gym.make("BTSLIPWalker5Link-v0")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"push body.*'left_shin'.*trunk"):
+        env.unwrapped.set_pushes([Push(time=1.0, force=(10.0, 0.0), body="left_shin")])
+    with pytest.raises(TypeError, match="pushes must be a list"):
+        env.unwrapped.set_pushes(Push(time=1.0, force=(10.0, 0.0)))  # type: ignore[arg-type]

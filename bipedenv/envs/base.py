@@ -459,6 +459,25 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         self._residual_scale = real("residual_scale", value, low=0.0, high=MAX_RESIDUAL_SCALE,
                                     low_open=True)
 
+    @property
+    def pushes(self) -> tuple[Push, ...]:
+        """The explicit push schedule (the random pushes of ``push_rate`` are drawn on top)."""
+        return self._pushes.schedule
+
+    def set_pushes(self, pushes: Sequence[Push | dict]) -> None:
+        """Replace the explicit push schedule from the next step on, keeping the episode: each
+        push acts over its own time window (one whose window has passed does nothing). Each is
+        on a body the env was built to push (the constructor's pushes' and ``push_body``): the
+        per-step push buffers are laid out at construction."""
+        if isinstance(pushes, str | bytes | dict) or not isinstance(pushes, Sequence):
+            raise ArgumentTypeError(
+                f"pushes must be a list of Push or dicts {{time, force, duration, body}}, got "
+                f"{pushes!r}")
+        schedule = tuple(as_push(p) for p in pushes)
+        for push in schedule:
+            _choice("push body", push.body, list(self._push_body_ids))
+        self._pushes.schedule = schedule
+
     # --- episode -----------------------------------------------------------------------------
     def reset_model(self) -> np.ndarray:
         self._check_open("reset")
