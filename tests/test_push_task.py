@@ -158,11 +158,9 @@ def test_set_pushes_mid_episode_is_the_env_built_with_them() -> None:
     push = Push(time=0.6, force=(-80.0, 0.0), duration=0.2)
     a = gym.make("BTSLIPWalker5Link-v0", pushes=[push])
     b = gym.make("BTSLIPWalker5Link-v0")
-    oa, _ = a.reset(seed=3)
-    ob, _ = b.reset(seed=3)
+    np.testing.assert_array_equal(a.reset(seed=3)[0], b.reset(seed=3)[0])
     for _ in range(30):  # 0.3 s unpushed, then the schedule changes
-        oa = a.step(np.zeros(4))[0]
-        ob = b.step(np.zeros(4))[0]
+        np.testing.assert_array_equal(a.step(np.zeros(4))[0], b.step(np.zeros(4))[0])
     assert b.unwrapped.pushes == ()
     b.unwrapped.set_pushes([{"time": 0.6, "force": [-80.0, 0.0], "duration": 0.2}])
     assert b.unwrapped.pushes == (push,)
