@@ -35,6 +35,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.optimize import root
 
+from .laws import clip_beta
 from .pushes import Push
 
 __all__ = [
@@ -350,19 +351,11 @@ class FDCController:
         eta = alpha - math.atan2(X[1] - yf, X[0] - xf)
         phi_t = max(-HALF_PI, min(HALF_PI, X[2] - f.phi_ref))
         beta = eta - f.c * phi_t - f.d * X[5]
-        # A: |beta| < pi/2 (tan keeps its sign); B: GRF direction alpha - beta in (0, pi), or in
-        # the estimated friction cone around the vertical. The template keeps its own clip
-        # rather than laws.clip_beta (the MuJoCo controllers' law): where the set is empty it
-        # falls back to the axial force (beta = 0; clip_beta: the interval's midpoint) and with
-        # a friction cone it rounds the bounds in another order. Without a cone (the default,
-        # every number in docs/template.md) the two agree bit for bit wherever the set is not
-        # empty, i.e. the leg above horizontal.
-        half = HALF_PI if f.friction is None else math.atan(f.friction)
-        lo = max(-HALF_PI + f.margin, alpha - (HALF_PI + half) + f.margin)
-        hi = min(HALF_PI - f.margin, alpha - (HALF_PI - half) - f.margin)
-        if lo > hi:  # empty feasible set (leg far from vertical): fall back to axial force
-            return 0.0
-        return min(hi, max(lo, beta))
+        # The feasible set A and B (thesis 2.5) of the reference controllers' law; where it is
+        # empty the template falls back to the axial force. Without a friction cone (every
+        # number in docs/template.md) this is the template's former own clip bit for bit
+        # (tests/test_btslip.py); with one, its bounds round in the law's order.
+        return clip_beta(beta, alpha, f.friction, f.margin, axial_when_empty=True)
 
     def leg_forces(self, X: Sequence[float], geoms: Sequence[LegGeom]) -> list[tuple[float, float]]:
         k, L0 = self.p.k, self.p.L0

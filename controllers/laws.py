@@ -105,18 +105,20 @@ def feasible_beta_interval(alpha: float, friction: float | None = None) -> tuple
 
 
 def clip_beta(beta: float, alpha: float, friction: float | None = None,
-              margin: float = 0.05) -> float:
+              margin: float = 0.05, axial_when_empty: bool = False) -> float:
     """``beta`` clipped into the feasible set, ``margin`` (rad) inside its open bounds.
 
     When the set is narrower than ``2 margin`` (or empty: a leg lying almost flat with a tight
-    friction cone), its midpoint is returned. (The template, :class:`controllers.btslip.
-    FDCController`, falls back to an axial force, ``beta = 0``, there instead: see its note.)
+    friction cone) there is no feasible direction: the reference controllers take the
+    interval's midpoint (the direction closest to both bounds); the template
+    (:class:`controllers.btslip.FDCController`, ``axial_when_empty=True``) falls back to the
+    axial force, ``beta = 0``, as it always has.
     """
     lo, hi = feasible_beta_interval(alpha, friction)
     lo += margin
     hi -= margin
     if lo > hi:
-        return 0.5 * (lo + hi)
+        return 0.0 if axial_when_empty else 0.5 * (lo + hi)
     if beta < lo:
         return lo
     if beta > hi:

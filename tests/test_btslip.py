@@ -382,3 +382,29 @@ def test_dlqr_on_the_fl_closed_loop_map_stabilises_it(gait: PeriodicGait) -> Non
     K, _ = design_dlqr(J_S, J_d, w.Q, w.R)
     rho_cl = np.max(np.abs(np.linalg.eigvals(J_S - J_d @ K)))
     assert rho_cl < 0.5 < np.max(np.abs(np.linalg.eigvals(J_S)))
+
+
+def test_fdc_clip_is_the_laws_clip_with_the_axial_fallback() -> None:
+    """The template clips with laws.clip_beta; without a friction cone that is its former own
+    clip (sets A and B, written out here) bit for bit, and an empty set gives the axial force."""
+    half_pi = 0.5 * math.pi
+    rng = np.random.default_rng(5)
+    empty = 0
+    for margin in (1e-3, 0.05, 0.4):
+        ctrl = FDCController(P18, FDCParams(margin=margin))
+        for _ in range(400):
+            X = np.array([0.0, 1.0, math.pi / 2 + rng.uniform(-1.5, 1.5), 1.0, 0.0,
+                          rng.uniform(-5.0, 5.0)])
+            xh = X[0] - P18.r_h * math.cos(X[2])
+            # feet from below to above the hip: leg angles on both sides of horizontal
+            geom = leg_geometry(X, xh + rng.uniform(-1.2, 1.2), rng.uniform(-0.5, 2.0), P18.r_h)
+            alpha = math.atan2(geom[2], geom[1])
+            eta = alpha - math.atan2(X[1] - geom[4], X[0] - geom[3])
+            phi_t = max(-half_pi, min(half_pi, X[2] - ctrl.fdc.phi_ref))
+            raw = eta - ctrl.fdc.c * phi_t - ctrl.fdc.d * X[5]
+            lo = max(-half_pi + margin, alpha - (half_pi + half_pi) + margin)
+            hi = min(half_pi - margin, alpha - (half_pi - half_pi) - margin)
+            expected = 0.0 if lo > hi else min(hi, max(lo, raw))
+            empty += lo > hi
+            assert ctrl.beta(X, geom) == expected
+    assert empty > 0
