@@ -92,9 +92,11 @@ def _compile_rules() -> None:
 
 
 _compile_rules()
-# numba's SSA pass flags variables of overloads it inlines (an internal "pedantic check", no
-# effect on the code): silence that one warning of that one module, not numba's others.
-warnings.filterwarnings("ignore", category=NumbaIRAssumptionWarning, module=r"numba\.core\.ssa")
+# numba's SSA pass flags variables of the laws it inlines (an internal "pedantic check", no
+# effect on the code). numba re-issues it at the caller's source line (a kernel, the step loop),
+# so match that one message, not a module: numba's other warnings stay.
+warnings.filterwarnings("ignore", message=r"variable '.*' is not in scope",
+                        category=NumbaIRAssumptionWarning)
 
 # --- chain table: rows of (dof, joint id, is_hinge, in_hip_chain, in_end_chain) per leg ----
 CH_DOF, CH_JNT, CH_HINGE, CH_HIP, CH_END = 0, 1, 2, 3, 4
