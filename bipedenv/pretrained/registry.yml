@@ -26,3 +26,17 @@ models:
       5-link push recovery, command residual (VBLA gain, pitch target, stance stiffness and
       rest length, minimum swing time), PPO seed 0, 1,001,472 steps, final model; held-out
       (200 episodes, seeds 2,000,000+): 90.5 % survive vs the reference's 44.0 %
+  push7-residual-ppo:
+    env_id: BTSLIPWalkerPush-v0
+    env_kwargs:
+      action_mode: residual
+      residual_scale: 0.5
+      residual_cost_weight: 0.1
+      reference_in_loop: true
+      terrain_scan_points: 8
+    algo: ppo
+    mode: residual
+    path: push7-residual-ppo
+    description: >-
+      7-link push recovery, torque residual at scale 0.5, PPO seed 0, 1,001,472 steps, final
+      model; held-out (200 episodes, seeds 2,000,000+): 49.5 % survive vs the reference's 35.0 %
