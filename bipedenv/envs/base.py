@@ -27,7 +27,7 @@ from bipedenv.controllers.fast_controllers import COMMANDS
 from bipedenv.controllers.kernels import add_clip
 from bipedenv.controllers.mapping import MAPPINGS
 from bipedenv.controllers.reference import default_params
-from bipedenv.envs.pushes import Push, PushGenerator, as_push
+from bipedenv.envs.pushes import Push, PushGenerator, as_schedule
 from bipedenv.envs.reference import ACTION_MODES, REFERENCE_MODES, Reference, phase_names
 from bipedenv.models import MAX_FRICTION, ROBOTS, TERRAIN_NAME, BipedModel, build_model
 from bipedenv.physics import BipedPhysics
@@ -288,12 +288,8 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
             raise ArgumentTypeError(
                 f"reference_params must be None or a {params_type.__name__} (the {robot} "
                 f"controller's parameters), got {reference_params!r}")
-        if isinstance(pushes, str | bytes | dict) or not isinstance(pushes, Sequence):
-            raise ArgumentTypeError(
-                f"pushes must be a list of Push or dicts {{time, force, duration, body}}, got "
-                f"{pushes!r}")
         self._pushes = PushGenerator(
-            [as_push(p) for p in pushes], push_rate, push_magnitude_range,
+            as_schedule(pushes), push_rate, push_magnitude_range,
             push_duration, push_body, push_start, push_impulse_range, push_end, push_direction,
         )
 
@@ -469,11 +465,7 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
         push acts over its own time window (one whose window has passed does nothing). Each is
         on a body the env was built to push (the constructor's pushes' and ``push_body``): the
         per-step push buffers are laid out at construction."""
-        if isinstance(pushes, str | bytes | dict) or not isinstance(pushes, Sequence):
-            raise ArgumentTypeError(
-                f"pushes must be a list of Push or dicts {{time, force, duration, body}}, got "
-                f"{pushes!r}")
-        schedule = tuple(as_push(p) for p in pushes)
+        schedule = as_schedule(pushes)
         for push in schedule:
             _choice("push body", push.body, list(self._push_body_ids))
         self._pushes.schedule = schedule

@@ -18,7 +18,7 @@ from bipedenv.controllers.pushes import MAX_PUSH_FORCE, MAX_PUSH_TIME, Push
 from bipedenv.validation import ArgumentTypeError, choice, pair, real
 
 __all__ = ["MAX_PUSH_FORCE", "MAX_PUSH_RATE", "MAX_PUSH_TIME", "PUSH_DIRECTIONS", "Push",
-           "PushGenerator"]
+           "PushGenerator", "as_push", "as_schedule"]
 
 # 100 pushes per second is far beyond any perturbation test of a 30-odd kg walker (the force
 # and time bounds, MAX_PUSH_FORCE and MAX_PUSH_TIME, are bipedenv.controllers.pushes').
@@ -46,6 +46,16 @@ def as_push(item: Push | dict) -> Push:
                              f"duration, body), got {item!r}")
         return Push(**item)
     raise ArgumentTypeError(f"a push must be a Push or a dict, got {item!r}")
+
+
+def as_schedule(pushes: Sequence[Push | dict]) -> tuple[Push, ...]:
+    """An env's explicit push schedule from a list of :class:`Push` or dicts (the constructor's
+    ``pushes`` and ``BipedEnv.set_pushes``)."""
+    if isinstance(pushes, str | bytes | dict) or not isinstance(pushes, Sequence):
+        raise ArgumentTypeError(
+            f"pushes must be a list of Push or dicts {{time, force, duration, body}}, got "
+            f"{pushes!r}")
+    return tuple(as_push(p) for p in pushes)
 
 
 class PushGenerator:
