@@ -35,7 +35,8 @@ from numba.core.extending import intrinsic
 from bipedenv.controllers import numba_cache
 from bipedenv.controllers.kernels import KERNEL_CODES, SOURCES, add_clip, robot_step
 
-__all__ = ["AVAILABLE", "ROBOT_CODES", "StepLoop", "time_view"]
+__all__ = ["AVAILABLE", "CONTACTS_AVAILABLE", "ROBOT_CODES", "StepLoop", "contact_views",
+           "time_view"]
 
 # Which kernel the loop calls (controllers.kernels.KERNEL_CODES); 0: none (torque mode without
 # the reference).
@@ -83,7 +84,69 @@ if AVAILABLE:
     _MJ_STEP1 = _address(_LIB, "mj_step1")
     _MJ_STEP2 = _address(_LIB, "mj_step2")
     _MJ_SUBTREEVEL = _address(_LIB, "mj_subtreeVel")
-    AVAILABLE = bool(_MJ_STEP1 and _MJ_STEP2 and _MJ_SUBTREEVEL)
+    # for the batched env's whole-step kernel (bipedenv.batchstep)
+    _MJ_STEP = _address(_LIB, "mj_step")
+    _MJ_RNE_POST = _address(_LIB, "mj_rnePostConstraint")
+    AVAILABLE = bool(_MJ_STEP1 and _MJ_STEP2 and _MJ_SUBTREEVEL and _MJ_STEP and _MJ_RNE_POST)
+
+
+def _resting(spheres: int, boxes: int) -> tuple[mujoco.MjModel, mujoco.MjData]:
+    """Spheres (one contact each) and boxes (four) sunk into a plane, after mj_forward."""
+    bodies = "".join(f"<body pos='{i} 0 0.09'><freejoint/><geom type='sphere' size='0.1'/>"
+                     "</body>" for i in range(spheres))
+    bodies += "".join(f"<body pos='{i + 5} 0 0.09'><freejoint/><geom type='box' "
+                      "size='0.1 0.1 0.1'/></body>" for i in range(boxes))
+    model = mujoco.MjModel.from_xml_string(
+        f"<mujoco><worldbody><geom type='plane' size='10 1 .1'/>{bodies}</worldbody></mujoco>")
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    return model, data
+
+
+def _find_contact_layout() -> tuple[int, int, int, int] | None:
+    """Byte offsets of ``ncon`` and of the ``contact`` pointer in ``mjData``, ``sizeof(mjContact)``
+    and the offset of ``geom[2]`` in it, found as ``_find_time_offset`` finds ``time``.
+
+    ``ncon``: the one int slot equal to the contact count in mjData of 1, 4 and 5 contacts
+    (different island counts) and 0 once every body is lifted (so not ``maxuse_con``). The
+    pointer: the slots holding the address of contact 0 (its first field, ``dist``); two do,
+    ``arena`` and ``contact`` (contacts are the arena's first block), and ``contact`` is
+    declared after ``arena``, so the later one. Both sit in the struct's header, before its
+    pointer block ends, a few kB after ``time``."""
+    size = (_TIME_OFFSET or 0) + 16384
+    ncon_hits: set[int] | None = None
+    ptr_hits: set[int] | None = None
+    stride = geom = 0
+
+    def slots(data: mujoco.MjData, value: int, width: int) -> set[int]:
+        raw = np.frombuffer(ctypes.string_at(data._address, size), dtype=np.uint8)
+        view = raw[: size // width * width].view(np.int32 if width == 4 else np.int64)
+        return {width * int(i) for i in np.flatnonzero(view == value)}
+
+    for spheres, boxes, expected in ((1, 0, 1), (0, 1, 4), (1, 1, 5)):
+        model, data = _resting(spheres, boxes)
+        if data.ncon != expected:
+            return None
+        first = data.contact.dist.__array_interface__["data"][0]
+        geom = data.contact.geom.__array_interface__["data"][0] - first
+        stride = data.contact.geom.strides[0]
+        hits = slots(data, expected, 4)
+        ptr = slots(data, first, 8)
+        data.qpos[2::7] += 1.0  # every free body's z: off the plane
+        mujoco.mj_forward(model, data)
+        if data.ncon != 0:
+            return None
+        hits &= slots(data, 0, 4)
+        ncon_hits = hits if ncon_hits is None else ncon_hits & hits
+        ptr_hits = ptr if ptr_hits is None else ptr_hits & ptr
+    if not ncon_hits or len(ncon_hits) != 1 or not ptr_hits or len(ptr_hits) > 2:
+        return None
+    return ncon_hits.pop(), max(ptr_hits), int(stride), int(geom)
+
+
+_CONTACT_LAYOUT = _find_contact_layout() if AVAILABLE else None
+# The batched env's kernel reads the contact list itself (bipedenv.batchstep).
+CONTACTS_AVAILABLE = AVAILABLE and _CONTACT_LAYOUT is not None
 
 
 def time_view(data: mujoco.MjData) -> np.ndarray:
@@ -94,8 +157,61 @@ def time_view(data: mujoco.MjData) -> np.ndarray:
     return np.ctypeslib.as_array(cell)
 
 
+def contact_views(data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray, int, int]:
+    """``(ncon, contact)``: one-element int32 / int64 arrays that *are* ``data.ncon`` and the
+    address of ``data``'s contact list (valid while ``data`` lives), ``sizeof(mjContact)`` and
+    the byte offset of its ``geom[2]``: what :func:`load_i32` reads a contact's geoms with."""
+    if not CONTACTS_AVAILABLE:
+        raise RuntimeError("the contact layout of mjData was not found on this platform")
+    ncon_off, ptr_off, stride, geom = _CONTACT_LAYOUT  # type: ignore[misc]
+    ncon = np.ctypeslib.as_array((ctypes.c_int32 * 1).from_address(data._address + ncon_off))
+    ptr = np.ctypeslib.as_array((ctypes.c_int64 * 1).from_address(data._address + ptr_off))
+    return ncon, ptr, stride, geom
+
+
+def c_function(name: str) -> int:
+    """The address of C function ``name`` as this process resolves it (e.g. libm's ``exp``,
+    the very one Python's ``math.exp`` calls): 0 if absent."""
+    return ctypes.cast(getattr(ctypes.CDLL(None), name, None), ctypes.c_void_p).value or 0
+
+
 @intrinsic
-def _call_md(typingctx, fn, m, d):  # type: ignore[no-untyped-def]
+def load_i32(typingctx, addr):  # type: ignore[no-untyped-def]
+    """The int32 at integer address ``addr``."""
+    sig = types.int32(types.int64)
+
+    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+        return builder.load(builder.inttoptr(args[0], ir.IntType(32).as_pointer()))
+
+    return sig, codegen
+
+
+@intrinsic
+def call_d_d(typingctx, fn, x):  # type: ignore[no-untyped-def]
+    """``((double (*)(double)) fn)(x)``."""
+    sig = types.float64(types.int64, types.float64)
+
+    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+        fnty = ir.FunctionType(ir.DoubleType(), [ir.DoubleType()])
+        return builder.call(builder.inttoptr(args[0], fnty.as_pointer()), [args[1]])
+
+    return sig, codegen
+
+
+@intrinsic
+def call_dd_d(typingctx, fn, x, y):  # type: ignore[no-untyped-def]
+    """``((double (*)(double, double)) fn)(x, y)``."""
+    sig = types.float64(types.int64, types.float64, types.float64)
+
+    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+        fnty = ir.FunctionType(ir.DoubleType(), [ir.DoubleType(), ir.DoubleType()])
+        return builder.call(builder.inttoptr(args[0], fnty.as_pointer()), [args[1], args[2]])
+
+    return sig, codegen
+
+
+@intrinsic
+def call_md(typingctx, fn, m, d):  # type: ignore[no-untyped-def]
     """``((void (*)(const mjModel*, mjData*)) fn)(m, d)`` from integer addresses."""
     sig = types.void(types.int64, types.int64, types.int64)
 
@@ -137,14 +253,14 @@ def _loop(fns: np.ndarray, m: int, d: int, nstep: int, robot: int, residual: boo
                     xfrc[row, c] = 0.0
                 xfrc[row, 0] += push_xfrc[k, b, 0]
                 xfrc[row, 2] += push_xfrc[k, b, 1]
-        _call_md(fns[0], m, d)
+        call_md(fns[0], m, d)
         if robot != 0:
-            _call_md(fns[2], m, d)
+            call_md(fns[2], m, d)
             robot_step(robot, time[0], qpos, qvel, sensordata, site_xpos, xanchor, xaxis,
                        subtree_com, subtree_linvel, chain, ctrlrange, p, iv, fv, geo, log, ref)
         if residual:
             add_clip(ref, offset, lo, hi, applied[k], ctrl)
-        _call_md(fns[1], m, d)
+        call_md(fns[1], m, d)
 
 
 _NO_PUSH = np.zeros((0, 0, 2))

@@ -3,10 +3,14 @@
 ``gymnasium.make_vec("BTSLIPWalker-v0", num_envs=N)`` (every registered id; the default
 vectorization mode of these ids is ``"vector_entry_point"``) returns a :class:`BipedVectorEnv`.
 Each sub-env is the single env (:class:`bipedenv.envs.BTSLIPWalkerEnv`) built with the same
-kwargs; a policy step of a sub-env is one compiled call that releases the GIL for its whole
-physics loop (:mod:`bipedenv.steploop`), so ``num_threads`` worker threads, each taking the next
-env not yet stepped, overlap their physics while the short Python parts (observation, reward,
-info) take turns.
+kwargs; a policy step of a sub-env is one compiled call that releases the GIL for the whole step
+(:mod:`bipedenv.batchstep`: physics, controller, contact scan, fall check, reward, observation
+and the info's numbers, written into the batch's arrays), so ``num_threads`` worker threads,
+each taking the next env not yet stepped, overlap nearly all of it; the info is assembled from
+those arrays. ``compiled_step=False`` steps every sub-env through its own ``step`` instead (the
+physics loop alone without the GIL, :mod:`bipedenv.steploop`): the same results, slower on
+several threads. A sub-env the compiled step cannot reproduce (the Python controller loop of
+``mapping="osc"``, ``render_mode="human"``) is stepped by its own ``step`` either way.
 
 Semantics (Gymnasium 1.x):
 
@@ -42,6 +46,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from bipedenv import batchstep
 from bipedenv.envs.btslip_walker import BTSLIPWalkerEnv
 
 __all__ = ["BipedVectorEnv", "SB3VecEnv", "default_threads"]
@@ -101,6 +106,9 @@ class BipedVectorEnv(VectorEnv):
         autoreset_mode: an ``AutoresetMode`` or ``"next_step"`` (default), ``"same_step"``,
             ``"disabled"``.
         max_episode_steps: truncate each episode after this many steps (None: never).
+        compiled_step: step each sub-env in one GIL-free compiled call
+            (:mod:`bipedenv.batchstep`) where it can; False: through its own ``step``. Results
+            do not depend on it.
         **env_kwargs: the single env's kwargs (``robot``, ``action_mode``, ``terrain``, ...).
     """
 
@@ -108,7 +116,8 @@ class BipedVectorEnv(VectorEnv):
 
     def __init__(self, num_envs: int = 1, num_threads: int | None = None,
                  autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
-                 max_episode_steps: int | None = None, **env_kwargs: Any) -> None:
+                 max_episode_steps: int | None = None, compiled_step: bool = True,
+                 **env_kwargs: Any) -> None:
         self.num_envs = _positive_int("num_envs", num_envs)
         threads = default_threads() if num_threads is None else _positive_int(
             "num_threads", num_threads)
@@ -137,6 +146,22 @@ class BipedVectorEnv(VectorEnv):
         self._elapsed = np.zeros(n, dtype=np.int64)
         self._infos: list[dict[str, Any]] = [{} for _ in range(n)]
         self._final: list[tuple[np.ndarray, dict[str, Any]] | None] = [None] * n
+        if not isinstance(compiled_step, bool | np.bool_):
+            raise ValueError(f"compiled_step must be True or False, got {compiled_step!r}")
+        layout = batchstep.Layout(len(first.biped.info.sides), first.physics.foot_geom_ids.size,
+                                  first.model.nu)
+        self._steppers: list[batchstep.BatchStepper | None] = [
+            batchstep.BatchStepper(env, layout) if compiled_step and batchstep.supports(env)
+            else None for env in self.envs]
+        self.compiled_step = any(st is not None for st in self._steppers)
+        # The compiled steps' info, one record row per env (columns: batchstep.Layout), and
+        # their MuJoCo warning counts; an env's entry of _infos is None while its info is
+        # its row.
+        self._rec = np.zeros((n, layout.width))
+        self._warnings = np.zeros(n, dtype=np.int64)
+        # The env's Python-side contact scan and trunk height are behind its MjData (the
+        # compiled step does not write them): synced before anyone reaches into the env.
+        self._stale = np.zeros(n, dtype=np.bool_)
         self._pool = (ThreadPoolExecutor(self.num_threads, thread_name_prefix="bipedenv")
                       if self.num_threads > 1 else None)
         self._has_reset = False
@@ -164,18 +189,41 @@ class BipedVectorEnv(VectorEnv):
             if err is not None:
                 raise err
 
-    def _step_slice(self, indices: Iterable[int], actions: np.ndarray,
+    def _step_slice(self, indices: Iterable[int], actions: np.ndarray, act64: np.ndarray,
                     mode: AutoresetMode) -> None:
-        envs, limit = self.envs, self.max_episode_steps
+        envs, limit, steppers = self.envs, self.max_episode_steps, self._steppers
         for i in indices:
             env = envs[i]
             if mode is AutoresetMode.NEXT_STEP and self._done[i]:
                 self._obs[i], self._infos[i] = env.reset()
+                self._stale[i] = False
                 self._rewards[i] = 0.0
                 self._terminated[i] = self._truncated[i] = False
                 self._elapsed[i] = 0
                 self._done[i] = False
                 self._final[i] = None
+                continue
+            stepper = steppers[i]
+            if stepper is not None:
+                # one GIL-free call: obs, reward, terminated, truncated (terrain end) and the
+                # info record written into row i
+                self._warnings[i] = stepper.step(i, act64, self._obs, self._rewards,
+                                                 self._terminated, self._truncated, self._rec)
+                self._stale[i] = True
+                self._infos[i] = None
+                self._elapsed[i] += 1
+                if limit is not None and self._elapsed[i] >= limit:
+                    self._truncated[i] = True
+                done = bool(self._terminated[i] or self._truncated[i])
+                if mode is AutoresetMode.SAME_STEP and done:
+                    self._final[i] = (self._obs[i].copy(), self._info_of(i))
+                    self._obs[i], self._infos[i] = env.reset()
+                    self._stale[i] = False
+                    self._elapsed[i] = 0
+                    done = False
+                else:
+                    self._final[i] = None
+                self._done[i] = done
                 continue
             obs, reward, terminated, truncated, info = env.step(actions[i])
             self._elapsed[i] += 1
@@ -202,6 +250,7 @@ class BipedVectorEnv(VectorEnv):
             if mask is not None and not mask[i]:
                 continue
             self._obs[i], self._infos[i] = self.envs[i].reset(seed=seeds[i], options=options)
+            self._stale[i] = False
             self._rewards[i] = 0.0
             self._terminated[i] = self._truncated[i] = self._done[i] = False
             self._elapsed[i] = 0
@@ -237,11 +286,39 @@ class BipedVectorEnv(VectorEnv):
                               list[dict[str, Any]]]:
         """One step of every sub-env: observations, rewards, terminated, truncated (views of
         internal buffers, valid until the next call) and the per-env info dicts."""
+        self._step_all(actions, mode)
+        return self._obs, self._rewards, self._terminated, self._truncated, self._info_list()
+
+    def _step_all(self, actions: Any, mode: AutoresetMode | None) -> None:
         if not self._has_reset:
             raise RuntimeError("call reset() before step()")
         act = self._check_actions(actions)
-        self._run(self._step_slice, act, self.autoreset_mode if mode is None else mode)
-        return self._obs, self._rewards, self._terminated, self._truncated, self._infos
+        # the compiled step's rows: float64, as the single env's _check_action converts them
+        act64 = (np.ascontiguousarray(act, dtype=np.float64) if self.compiled_step
+                 else act)
+        self._run(self._step_slice, act, act64, self.autoreset_mode if mode is None else mode)
+
+    def _info_of(self, i: int) -> dict[str, Any]:
+        """Env i's info dict of the last step (built from its record row when it has one)."""
+        info = self._infos[i]
+        if info is None:
+            stepper = self._steppers[i]
+            assert stepper is not None
+            info = self._infos[i] = stepper.info(self._rec[i], int(self._warnings[i]))
+        return info
+
+    def _info_list(self) -> list[dict[str, Any]]:
+        return [self._info_of(i) for i in range(self.num_envs)]
+
+    def _sync(self) -> None:
+        """Bring every sub-env's Python-side state up to its MjData (before anyone reads the
+        envs), and re-read the settings afterwards (a call may change them)."""
+        for i, stepper in enumerate(self._steppers):
+            if stepper is not None:
+                if self._stale[i]:
+                    stepper.sync()
+                    self._stale[i] = False
+                stepper.unbind()
 
     # --- Gymnasium API -----------------------------------------------------------------------
     def reset(self, *, seed: int | Sequence[int | None] | None = None,
@@ -275,15 +352,22 @@ class BipedVectorEnv(VectorEnv):
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
                                           dict[str, Any]]:
-        obs, rewards, terminated, truncated, per_env = self.step_batch(actions)
-        return (obs.copy(), rewards.copy(), terminated.copy(), truncated.copy(),
-                self._batch_infos(per_env))
+        self._step_all(actions, None)
+        return (self._obs.copy(), self._rewards.copy(), self._terminated.copy(),
+                self._truncated.copy(), self._batch_infos())
 
-    def _batch_infos(self, per_env: list[dict[str, Any]]) -> dict[str, Any]:
-        """Gymnasium's batched info (what ``_add_info`` builds env by env), one array per key
-        when every env has the same keys and no final observation (almost every step)."""
+    def _batch_infos(self) -> dict[str, Any]:
+        """Gymnasium's batched info (what ``_add_info`` builds env by env): straight from the
+        record rows when every env took a compiled step and none has a final observation,
+        one array per key when every env has the same keys and no final observation (almost
+        every step), env by env otherwise."""
+        no_final = all(f is None for f in self._final)
+        if no_final and all(info is None for info in self._infos):
+            return batchstep.batched_info(self._steppers,  # type: ignore[arg-type]
+                                          self._rec, self._warnings)
+        per_env = self._info_list()
         keys = per_env[0].keys()
-        if any(f is not None for f in self._final) or any(i.keys() != keys for i in per_env):
+        if not no_final or any(i.keys() != keys for i in per_env):
             infos: dict[str, Any] = {}
             for i, info in enumerate(per_env):
                 final = self._final[i]
@@ -326,6 +410,7 @@ class BipedVectorEnv(VectorEnv):
     # --- attribute access, as SyncVectorEnv offers it ----------------------------------------
     def call(self, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:
         """Call method ``name`` of every sub-env (or read attribute ``name``)."""
+        self._sync()
         out = []
         for env in self.envs:
             attr = getattr(env, name)
@@ -333,6 +418,7 @@ class BipedVectorEnv(VectorEnv):
         return tuple(out)
 
     def get_attr(self, name: str) -> tuple[Any, ...]:
+        self._sync()
         return tuple(getattr(env, name) for env in self.envs)
 
     def set_attr(self, name: str, values: Any) -> None:
@@ -341,6 +427,7 @@ class BipedVectorEnv(VectorEnv):
         if len(values) != self.num_envs:
             raise ValueError(f"set_attr needs one value per env ({self.num_envs}), "
                              f"got {len(values)}")
+        self._sync()
         for env, value in zip(self.envs, values, strict=True):
             setattr(env, name, value)
 
@@ -412,14 +499,17 @@ if _SB3VecEnv is not None:
                     for env in self.venv.envs]
 
         def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
+            self.venv._sync()
             return [getattr(self.venv.envs[i], attr_name) for i in self._get_indices(indices)]
 
         def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
+            self.venv._sync()
             for i in self._get_indices(indices):
                 setattr(self.venv.envs[i], attr_name, value)
 
         def env_method(self, method_name: str, *method_args: Any, indices: Any = None,
                        **method_kwargs: Any) -> list[Any]:
+            self.venv._sync()
             return [getattr(self.venv.envs[i], method_name)(*method_args, **method_kwargs)
                     for i in self._get_indices(indices)]
 
