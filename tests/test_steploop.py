@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import math
 import pickle
 
 import gymnasium as gym
@@ -82,3 +83,44 @@ def test_copies_rebind_the_loop_to_their_own_data() -> None:
         twin.reset(seed=7)
         twin.step(np.zeros(twin.action_space.shape))
         np.testing.assert_array_equal(env.data.qpos, qpos)  # the original did not move
+
+
+def test_contact_views_are_the_contact_list() -> None:
+    """The mjData offsets found at import: ncon, and each contact's geoms read by address."""
+    if not steploop.CONTACTS_AVAILABLE:
+        pytest.skip("contact layout not found")
+    from numba import njit
+
+    @njit
+    def geoms(ptr: int, n: int, stride: int, off: int) -> np.ndarray:
+        out = np.empty((n, 2), dtype=np.int64)
+        for c in range(n):
+            out[c, 0] = steploop.load_i32(ptr + c * stride + off)
+            out[c, 1] = steploop.load_i32(ptr + c * stride + off + 4)
+        return out
+
+    env = gym.make("BTSLIPWalker-v0", terrain="rough").unwrapped
+    env.reset(seed=0)
+    seen = set()
+    for _ in range(60):
+        env.step(np.zeros(env.action_space.shape))
+        data = env.data
+        ncon, ptr, stride, off = steploop.contact_views(data)
+        assert ncon[0] == data.ncon
+        seen.add(data.ncon)
+        np.testing.assert_array_equal(geoms(int(ptr[0]), int(ncon[0]), stride, off),
+                                      data.contact.geom)
+    assert len(seen) > 1  # the count changed over the walk
+
+
+def test_c_function_is_libms() -> None:
+    from numba import njit
+
+    @njit
+    def call(fn_exp: int, fn_pow: int, x: float) -> tuple[float, float]:
+        return steploop.call_d_d(fn_exp, x), steploop.call_dd_d(fn_pow, x, 2.0)
+
+    rng = np.random.default_rng(0)
+    for x in rng.normal(size=200) * 3:
+        e, p = call(steploop.c_function("exp"), steploop.c_function("pow"), float(x))
+        assert e == math.exp(float(x)) and p == float(x) ** 2

@@ -1,0 +1,297 @@
+"""The batched env's compiled whole step (bipedenv.batchstep) against the single env's step.
+
+tests/test_vector.py holds observations, rewards, flags and info["fall"] of the default
+configurations; here every info value (type included) of every step, over the settings the
+compiled step has its own code for: command mode, the reference in the torque loop, speed
+tracking, action-rate and fall terms, the x position and terrain scan rows, pushes, a changed
+residual scale, a blow-up, SAME_STEP resets and the SB3 adapter; and the numerical pieces
+(numpy's summation order, np.interp, the terrain lookup) on their own.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import bipedenv  # noqa: F401  (registers the ids)
+from bipedenv import batchstep
+from bipedenv.vector import BipedVectorEnv, SB3VecEnv
+
+pytestmark = pytest.mark.skipif(not batchstep.AVAILABLE, reason="compiled step unavailable")
+
+LIMIT = 120
+
+
+def _actions(env: Any, n_envs: int, steps: int, scale: float, seed: int = 3) -> np.ndarray:
+    shape = (steps, n_envs, env.single_action_space.shape[0])
+    return np.random.default_rng(seed).uniform(-scale, scale, shape).astype(np.float32)
+
+
+def assert_same_value(batched: Any, single: Any, what: str) -> None:
+    """Equal, and of the single env's type (an array: dtype and shape too)."""
+    if isinstance(single, np.ndarray):
+        assert isinstance(batched, np.ndarray), what
+        assert batched.dtype == single.dtype and batched.shape == single.shape, what
+        np.testing.assert_array_equal(batched, single, err_msg=what)
+    else:
+        assert type(batched) is type(single) or (
+            isinstance(single, float | int | bool | np.number)
+            and np.asarray(batched).dtype == np.asarray(single).dtype), (what, batched, single)
+        assert batched == single, (what, batched, single)
+
+
+def assert_same_info(batched: dict[str, Any], i: int, single: dict[str, Any], what: str) -> None:
+    """Env i's entries of Gymnasium's batched info are the single env's info (besides a
+    SAME_STEP reset's final observation and info)."""
+    keys = {k for k in batched if not k.startswith("_") and batched["_" + k][i]
+            and k not in ("final_obs", "final_info")}
+    assert keys == set(single), (what, keys ^ set(single))
+    for key, value in single.items():
+        assert_same_value(batched[key][i], value, f"{what} {key}")
+
+
+def _compare(kwargs: dict[str, Any], steps: int = 300, scale: float = 0.6,
+             n_envs: int = 2, threads: int = 2) -> tuple[int, set[str]]:
+    """The batched env (NEXT_STEP) and the single envs side by side, every value of every
+    step; returns the number of episode ends and the fall causes seen."""
+    venv = BipedVectorEnv(num_envs=n_envs, num_threads=threads, max_episode_steps=LIMIT,
+                          **kwargs)
+    assert all(st is not None for st in venv._steppers)
+    singles = [gym.make("BTSLIPWalker-v0", max_episode_steps=LIMIT, **kwargs)
+               for _ in range(n_envs)]
+    obs, info = venv.reset(seed=20)
+    for i, env in enumerate(singles):
+        o, inf = env.reset(seed=20 + i)
+        np.testing.assert_array_equal(obs[i], o)
+        assert_same_info(info, i, inf, "reset")
+    done = [False] * n_envs
+    ends = 0
+    falls: set[str] = set()
+    for t, act in enumerate(_actions(venv, n_envs, steps, scale)):
+        obs, reward, terminated, truncated, info = venv.step(act)
+        for i, env in enumerate(singles):
+            what = f"step {t} env {i}"
+            if done[i]:
+                o, inf = env.reset()
+                assert reward[i] == 0.0 and not terminated[i] and not truncated[i]
+                done[i] = False
+            else:
+                o, r, te, tr, inf = env.step(act[i])
+                assert (reward[i], terminated[i], truncated[i]) == (r, te, tr), what
+                done[i] = te or tr
+                ends += done[i]
+                falls.add(inf["fall"])
+            np.testing.assert_array_equal(obs[i], o, err_msg=what)
+            assert obs[i].dtype == o.dtype
+            assert_same_info(info, i, inf, what)
+    venv.close()
+    for env in singles:
+        env.close()
+    return ends, falls
+
+
+CASES = {
+    "7link-command": {"action_mode": "command"},
+    "5link-command-rough": {"robot": "five_link", "action_mode": "command", "terrain": "rough",
+                            "terrain_kwargs": {"amplitude": 0.01}},
+    "7link-torque-reference-pushes": {"action_mode": "torque", "reference_in_loop": True,
+                                      "push_rate": 2.0, "push_start": 0.1},
+    "5link-torque-pushes-speed": {"robot": "five_link", "action_mode": "torque",
+                                  "push_rate": 2.0, "push_start": 0.1, "target_speed": 0.8},
+    "7link-residual-terms": {"target_speed": 1.0, "action_rate_cost_weight": 0.3,
+                             "fall_penalty": 5.0, "exclude_x_position": False,
+                             "terrain": "rough", "terrain_scan_points": 8},
+    "5link-residual-scan-pushes": {"robot": "five_link", "terrain": "thesis",
+                                   "terrain_scan_points": 5, "terrain_scan_spacing": 0.37,
+                                   "pushes": [{"time": 0.3, "force": (80.0, 10.0),
+                                               "duration": 0.1, "body": "trunk"}],
+                                   "fall_penalty": 1.0, "reset_noise_scale": 0.02},
+}
+
+# a fall cause each of these runs meets (each code path of the fall check)
+FALLS = {"7link-command": "trunk_pitch", "7link-torque-reference-pushes": "trunk_height",
+         "5link-torque-pushes-speed": "contact:left_shin"}
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_every_info_value_is_the_single_envs(case: str) -> None:
+    scale = 0.3 if CASES[case].get("action_mode") == "torque" else 0.8
+    ends, falls = _compare(CASES[case], scale=scale)
+    assert ends >= 2  # falls or time limits, then resets
+    assert FALLS.get(case, "") in falls
+
+
+def test_every_info_value_in_the_default_case_on_one_thread() -> None:
+    ends, _ = _compare({}, steps=250, n_envs=3, threads=1, scale=1.0)
+    assert ends >= 3
+
+
+def test_a_changed_residual_scale_and_a_blow_up() -> None:
+    """set_residual_scale through call() takes effect at the next step; a NaN velocity blows
+    the physics up (MuJoCo's warning, sim_unstable, the fall code) as in the single env."""
+    kwargs = {"terrain": "rough"}
+    venv = BipedVectorEnv(num_envs=2, num_threads=2, **kwargs)
+    singles = [gym.make("BTSLIPWalker-v0", **kwargs) for _ in range(2)]
+    venv.reset(seed=5)
+    for i, env in enumerate(singles):
+        env.reset(seed=5 + i)
+    acts = _actions(venv, 2, 12, 0.8)
+    for t, act in enumerate(acts):
+        if t == 4:
+            venv.call("set_residual_scale", 0.5)
+            for env in singles:
+                env.unwrapped.set_residual_scale(0.5)
+        if t == 8:
+            venv.envs[1].data.qvel[0] = np.nan
+            singles[1].unwrapped.data.qvel[0] = np.nan
+        obs, reward, terminated, truncated, info = venv.step(act)
+        for i, env in enumerate(singles):
+            o, r, te, tr, inf = env.step(act[i])
+            np.testing.assert_array_equal(obs[i], o)
+            assert (reward[i], terminated[i], truncated[i]) == (r, te, tr)
+            assert_same_info(info, i, inf, f"step {t} env {i}")
+        if t == 8:
+            assert info["sim_unstable"][1] and info["fall"][1] == "sim_unstable"
+            assert terminated[1] and not terminated[0]
+            break
+    venv.close()
+
+
+def test_same_step_autoreset_final_observation_and_info() -> None:
+    kwargs = {"robot": "five_link", "action_mode": "command"}
+    venv = BipedVectorEnv(num_envs=2, num_threads=2, autoreset_mode="same_step",
+                          max_episode_steps=40, **kwargs)
+    singles = [gym.make("BTSLIPWalker-v0", max_episode_steps=40, **kwargs) for _ in range(2)]
+    venv.reset(seed=8)
+    for i, env in enumerate(singles):
+        env.reset(seed=8 + i)
+    finals = 0
+    for t, act in enumerate(_actions(venv, 2, 100, 1.0)):
+        obs, reward, terminated, truncated, info = venv.step(act)
+        for i, env in enumerate(singles):
+            o, r, te, tr, inf = env.step(act[i])
+            assert (reward[i], terminated[i], truncated[i]) == (r, te, tr)
+            if te or tr:
+                finals += 1
+                assert info["_final_obs"][i]
+                np.testing.assert_array_equal(info["final_obs"][i], o)
+                final = info["final_info"]
+                for key, value in inf.items():
+                    assert_same_value(final[key][i], value, f"final {t} {i} {key}")
+                o, inf = env.reset()
+            np.testing.assert_array_equal(obs[i], o)
+            assert_same_info(info, i, inf, f"step {t} env {i}")
+    assert finals >= 4
+    venv.close()
+
+
+def test_sb3_adapter_infos_are_the_single_envs() -> None:
+    """Every per-env info value of SB3VecEnv is DummyVecEnv's over the single envs."""
+    from stable_baselines3.common.env_util import make_vec_env
+
+    kwargs = {"action_mode": "command", "terrain": "rough", "fall_penalty": 2.0}
+    ours = SB3VecEnv(BipedVectorEnv(num_envs=2, num_threads=2, max_episode_steps=30,
+                                    **kwargs))
+    dummy = make_vec_env("BTSLIPWalker-v0", n_envs=2,
+                         env_kwargs={**kwargs, "max_episode_steps": 30})
+    for venv in (ours, dummy):
+        venv.seed(4)
+    np.testing.assert_array_equal(ours.reset(), dummy.reset())
+    ends = 0
+    for act in np.random.default_rng(2).uniform(-1, 1, (70, 2, 5)).astype(np.float32):
+        a, b = ours.step(act), dummy.step(act)
+        for x, y in zip(a[:3], b[:3], strict=True):
+            np.testing.assert_array_equal(x, y)
+        for ia, ib in zip(a[3], b[3], strict=True):
+            assert set(ia) == set(ib) - {"episode"}  # DummyVecEnv's Monitor adds "episode"
+            ends += "terminal_observation" in ib
+            for key, value in ib.items():
+                if key != "episode":
+                    assert_same_value(ia[key], value, key)
+    assert ends >= 2
+    ours.close()
+    dummy.close()
+
+
+def test_envs_the_compiled_step_cannot_take_step_themselves() -> None:
+    """The OSC mapping's Python controller loop: that env steps through its own step, with
+    the same results; compiled_step=False steps every env so."""
+    venv = BipedVectorEnv(num_envs=2, mapping="osc")
+    assert venv._steppers == [None, None] and not venv.compiled_step
+    venv.close()
+    kwargs = {"terrain": "rough", "push_rate": 2.0, "push_start": 0.1}
+    runs = []
+    for compiled in (True, False):
+        venv = BipedVectorEnv(num_envs=2, num_threads=2, max_episode_steps=50,
+                              compiled_step=compiled, **kwargs)
+        assert venv.compiled_step is compiled
+        obs, _ = venv.reset(seed=1)
+        rows = [obs]
+        for act in _actions(venv, 2, 120, 0.8):
+            obs, reward, terminated, truncated, info = venv.step(act)
+            rows.append((obs, reward, terminated, truncated, info))
+        runs.append(rows)
+        venv.close()
+    for a, b in zip(*runs, strict=True):
+        if isinstance(a, np.ndarray):
+            np.testing.assert_array_equal(a, b)
+            continue
+        for x, y in zip(a[:4], b[:4], strict=True):
+            np.testing.assert_array_equal(x, y)
+        assert set(a[4]) == set(b[4])
+        for key, value in b[4].items():
+            if value.dtype == object:
+                assert list(a[4][key]) == list(value)
+            else:
+                assert a[4][key].dtype == value.dtype
+                np.testing.assert_array_equal(a[4][key], value)
+
+
+def test_the_envs_python_state_is_synced_before_anyone_reads_it() -> None:
+    venv = BipedVectorEnv(num_envs=2, terrain="rough")
+    single = gym.make("BTSLIPWalker-v0", terrain="rough").unwrapped
+    venv.reset(seed=3)
+    single.reset(seed=3)
+    for act in _actions(venv, 2, 20, 0.5):
+        venv.step(act)
+        single.step(act[0])
+    contacts, height = venv.get_attr("_contacts")[0], venv.get_attr("_trunk_height")[0]
+    np.testing.assert_array_equal(contacts.foot_contacts, single._contacts.foot_contacts)
+    assert contacts.non_foot_geom == single._contacts.non_foot_geom
+    assert height == single._trunk_height
+    np.testing.assert_array_equal(venv.call("_get_obs")[0], single._get_obs())
+    venv.close()
+
+
+def test_pairwise_sum_is_numpys_add_reduce() -> None:
+    rng = np.random.default_rng(0)
+    sizes = [*range(1, 300), 480, 600, 1000, 1023, 1029, 2000, 4097, 6000]
+    for n in sizes:
+        a = np.square(rng.normal(size=n) * 10.0 ** rng.integers(-6, 6, size=n))
+        assert batchstep.pairwise_sum(a, 0, n) == np.add.reduce(a, axis=None), n
+        assert batchstep.sum_levels(n) <= batchstep.SUM_LEVELS
+    a = np.square(rng.normal(size=(10, 6)))
+    assert batchstep.pairwise_sum(a.reshape(-1), 0, 60) == np.add.reduce(a, axis=None)
+    assert batchstep.pairwise_sum(np.zeros(3), 1, 0) == 0.0
+
+
+def test_interp_and_height_are_numpys_and_the_profiles() -> None:
+    env = gym.make("BTSLIPWalker-v0", terrain="rough").unwrapped
+    env.reset(seed=0)
+    profile = env.biped.profile
+    xs, surface = profile.xs, profile.surface
+    rng = np.random.default_rng(1)
+    points = np.concatenate([rng.uniform(xs[0] - 1, xs[-1] + 1, 3000), xs[:50], xs[-3:],
+                             [np.nan, np.inf, -np.inf, xs[0], xs[-1]]])
+    expected = np.interp(points, xs, surface)
+    grid = profile.grid
+    for x, z in zip(points, expected, strict=True):
+        got = batchstep.interp(float(x), xs, surface)
+        assert got == z or (np.isnan(got) and np.isnan(z)), x
+        h = batchstep._height_at(float(x), surface, grid.x_min, grid.spacing)
+        ref = profile.height_at(float(x))
+        assert h == ref or (np.isnan(h) and np.isnan(ref)), x
+    env.close()
