@@ -6,16 +6,22 @@ Rows (each probe timed once per round, rounds interleaved, ratios the medians of
 ratios, as in :mod:`bipedenv.throughput`):
 
 - residual mode: the single env (``gymnasium.make``), the batched env with N = 8 on 1 and 2
-  threads, SB3's ``SubprocVecEnv`` with 2 workers (one env each); env steps/s.
+  threads, SB3's ``SubprocVecEnv`` with 2 workers (one env each); env steps/s. The batched rows
+  use the compiled whole step (:mod:`bipedenv.batchstep`); the rows marked "per-env step" the
+  same env with ``compiled_step=False`` (each sub-env through its own ``step``, only the
+  physics loop without the GIL), and the "compiled / per-env step" ratios compare the two in
+  the same run.
 - torque mode: the batched env (N = 8, 2 threads) against raw ``mj_step`` replaying the same
   workload (the states before each policy step and its torques, recorded from the batched
   env's own sub-envs) on 2 threads, and ``mujoco.rollout`` on 2 threads over that workload
   (one C call: the limit row); physics steps/s.
-- the serial fraction s: the share of a 1-thread batched step spent outside the GIL-free
-  physics loop (timed in place), and two projections of the thread scaling to 16 and 64 cores
-  from it: Amdahl's 1 / (s + (1 - s) / n) (the serial part overlaps nothing) and the GIL bound
-  min(n, 1 / s) (a thread's Python runs while the other threads' physics does, so at most one
-  GIL's worth of Python per unit time limits the batch);
+- the serial fraction s: the share of a 1-thread batched step spent holding the GIL, timed in
+  place: outside the GIL-free physics loop (per-env step), or outside the compiled whole-step
+  call less numba's dispatch of it (the dispatch unboxes the arguments holding the GIL; timed
+  on a no-op function of the same arguments), and two projections of the thread scaling to 16
+  and 64 cores from it: Amdahl's 1 / (s + (1 - s) / n) (the serial part overlaps nothing) and
+  the GIL bound min(n, 1 / s) (a thread's Python runs while the other threads' physics
+  does, so at most one GIL's worth of Python per unit time limits the batch);
 - PPO (SB3, 8 envs, one torch thread, the same settings) through :class:`SB3VecEnv` and through
   ``DummyVecEnv``: training env steps/s.
 """
@@ -168,25 +174,34 @@ def _rollout(model: mujoco.MjModel, states: np.ndarray, ctrls: np.ndarray,
     return run, runner
 
 
-def serial_fraction(robot: str, mode: str, steps: int = 200) -> dict[str, float]:
-    """Share of a 1-thread batched step outside the GIL-free loop (and outside the single
-    ``mj_step(nstep)`` call of torque mode), timed in place."""
-    from bipedenv import steploop
+def serial_fraction(robot: str, mode: str, steps: int = 200,
+                    compiled: bool = True) -> dict[str, float]:
+    """Share of a 1-thread batched step holding the GIL, timed in place: outside the compiled
+    whole-step call less its dispatch (``compiled``), or outside the GIL-free loop and the
+    single ``mj_step(nstep)`` call of torque mode (``compiled=False``, each env's own step)."""
+    from bipedenv import batchstep, steploop
     from bipedenv.envs import base
     from bipedenv.vector import BipedVectorEnv
 
     venv = BipedVectorEnv(num_envs=N_ENVS, num_threads=1, robot=robot, action_mode=mode,
-                          max_episode_steps=1000)
+                          max_episode_steps=1000, compiled_step=compiled)
     venv.reset(seed=0)
     act = (_torque_actions(venv.action_space.shape) if mode == "torque"
            else _zeros(venv.action_space.shape))
     inside = [0.0]
-    loop, mj = steploop._loop, base.mujoco
+    calls = [0]
+    loop, mj, whole = steploop._loop, base.mujoco, batchstep._step_packed
 
     def timed_loop(*args: Any) -> None:
         t = time.perf_counter()
         loop(*args)
         inside[0] += time.perf_counter() - t
+
+    def timed_whole(*args: Any) -> None:
+        t = time.perf_counter()
+        whole(*args)
+        inside[0] += time.perf_counter() - t
+        calls[0] += 1
 
     class _TimedMujoco:
         def __getattr__(self, name: str) -> Any:
@@ -201,6 +216,7 @@ def serial_fraction(robot: str, mode: str, steps: int = 200) -> dict[str, float]
     for _ in range(20):
         venv.step(act())
     steploop._loop, base.mujoco = timed_loop, _TimedMujoco()
+    batchstep._step_packed = timed_whole
     try:
         start = time.perf_counter()
         for _ in range(steps):
@@ -208,15 +224,50 @@ def serial_fraction(robot: str, mode: str, steps: int = 200) -> dict[str, float]
         total = time.perf_counter() - start
     finally:
         steploop._loop, base.mujoco = loop, mj
+        batchstep._step_packed = whole
+    dispatch = _dispatch_seconds(venv) if calls[0] else 0.0
     venv.close()
-    s = (total - inside[0]) / total
+    serial = total - inside[0] + calls[0] * dispatch
+    s = serial / total
     per_env = 1e6 / (steps * N_ENVS)
     return {"serial_fraction": s, "us_per_env_step": total * per_env,
-            "us_serial_per_env_step": (total - inside[0]) * per_env,
+            "us_serial_per_env_step": serial * per_env, "us_dispatch": dispatch * 1e6,
             # Amdahl: the serial part overlaps nothing. The GIL bound: a thread's serial part
             # overlaps the other threads' GIL-free physics, so n threads reach min(n, 1 / s).
             **{f"amdahl_{n}": 1.0 / (s + (1.0 - s) / n) for n in (2, 16, 64)},
             **{f"gil_bound_{n}": min(float(n), 1.0 / s) for n in (2, 16, 64)}}
+
+
+def _dispatch_seconds(venv: Any, calls: int = 2000) -> float:
+    """Seconds numba's dispatcher takes to unbox one compiled step's arguments (with the GIL):
+    a no-op compiled function called on the arguments of env 0's step."""
+    from numba import njit
+
+    from bipedenv import batchstep
+
+    captured: list[tuple] = []
+    whole = batchstep._step_packed
+
+    def capture(*args: Any) -> None:
+        captured.append(args)
+        whole(*args)
+
+    batchstep._step_packed = capture
+    try:
+        venv.step(np.zeros(venv.action_space.shape, dtype=np.float32))
+    finally:
+        batchstep._step_packed = whole
+    args = captured[0]
+
+    @njit(nogil=True)
+    def noop(*a: Any) -> None:
+        pass
+
+    noop(*args)  # compile
+    start = time.perf_counter()
+    for _ in range(calls):
+        noop(*args)
+    return (time.perf_counter() - start) / calls
 
 
 def _ppo_probe(backend: str, robot: str, steps: int) -> Callable[[], int]:
@@ -247,13 +298,14 @@ def _robot_rows(robot: str, seconds: float, rounds: int, ppo: bool) -> dict[str,
     probes: dict[str, Callable[[], int]] = {}
     single, probes["single env residual"] = _single_probe(robot)
     closers.append(single)
-    for threads in (1, THREADS):
-        venv = BipedVectorEnv(num_envs=N_ENVS, num_threads=threads, robot=robot,
-                              max_episode_steps=1000)
-        venv.reset(seed=0)
-        closers.append(venv)
-        probes[f"batched residual x{threads} threads"] = _vector_probe(
-            venv, _zeros(venv.action_space.shape), N_ENVS)
+    for compiled, tag in ((True, ""), (False, ", per-env step")):
+        for threads in (1, THREADS):
+            venv = BipedVectorEnv(num_envs=N_ENVS, num_threads=threads, robot=robot,
+                                  max_episode_steps=1000, compiled_step=compiled)
+            venv.reset(seed=0)
+            closers.append(venv)
+            probes[f"batched residual x{threads} threads{tag}"] = _vector_probe(
+                venv, _zeros(venv.action_space.shape), N_ENVS)
     sub = make_vec_env(f"bipedenv:{ENV_ID}", n_envs=2, vec_env_cls=SubprocVecEnv,
                        env_kwargs={"robot": robot})
     sub.reset()
@@ -269,6 +321,13 @@ def _robot_rows(robot: str, seconds: float, rounds: int, ppo: bool) -> dict[str,
     fs = torque.envs[0].frame_skip
     step_torque = _vector_probe(torque, _torque_actions(torque.action_space.shape), N_ENVS)
     probes["batched torque x2 threads"] = lambda: step_torque() * fs  # physics steps
+    torque_old = BipedVectorEnv(num_envs=N_ENVS, num_threads=THREADS, robot=robot,
+                                action_mode="torque", max_episode_steps=1000,
+                                compiled_step=False)
+    torque_old.reset(seed=0)
+    closers.append(torque_old)
+    step_old = _vector_probe(torque_old, _torque_actions(torque.action_space.shape), N_ENVS)
+    probes["batched torque x2 threads, per-env step"] = lambda: step_old() * fs
     model = torque.envs[0].model
     probes["raw mj_step replay x2 threads"] = _raw_threads(model, states, ctrls, THREADS)
     probes["raw mj_step replay x1 thread"] = _raw_threads(model, states, ctrls, 1)
@@ -305,12 +364,24 @@ def _robot_rows(robot: str, seconds: float, rounds: int, ppo: bool) -> dict[str,
          "mujoco.rollout replay x2 threads"),
         ("raw 2 threads / 1 thread", "raw mj_step replay x2 threads",
          "raw mj_step replay x1 thread"),
+        ("batched residual x2 / x1 threads, per-env step",
+         "batched residual x2 threads, per-env step", "batched residual x1 threads, per-env step"),
+        ("batched residual x1: compiled / per-env step", "batched residual x1 threads",
+         "batched residual x1 threads, per-env step"),
+        ("batched residual x2: compiled / per-env step", "batched residual x2 threads",
+         "batched residual x2 threads, per-env step"),
+        ("batched torque x2: compiled / per-env step", "batched torque x2 threads",
+         "batched torque x2 threads, per-env step"),
+        ("batched residual / single env, per-env step",
+         "batched residual x2 threads, per-env step", "single env residual"),
     ] + ([("PPO batched / DummyVecEnv", "PPO batched", "PPO dummy")] if ppo else [])
     for name, a, b in ratios:
         row[name] = {"ratio": float(np.median(r[a] / r[b])),
                      "per_round": (r[a] / r[b]).round(3).tolist()}
     for mode in ("residual", "torque"):
         row[f"serial fraction {mode}"] = serial_fraction(robot, mode)
+        row[f"serial fraction {mode}, per-env step"] = serial_fraction(robot, mode,
+                                                                      compiled=False)
     return row
 
 
@@ -321,8 +392,10 @@ def measure_batched(seconds: float, rounds: int = 5, robots: Sequence[str] = ROB
             raise ValueError(f"unknown robot {robot!r}; valid choices: {list(ROBOTS)}")
     import os
 
+    load = os.getloadavg()  # other work on the machine depresses the thread ratios
     results: dict[str, Any] = {"n_envs": N_ENVS, "threads": THREADS, "rounds": rounds,
                                "seconds_per_probe": seconds, "cpu_count": os.cpu_count(),
+                               "load_average_1min_before": load[0],
                                "robots": {r: _robot_rows(r, seconds, rounds, ppo)
                                           for r in robots}}
     results["targets"] = [
@@ -335,7 +408,9 @@ def measure_batched(seconds: float, rounds: int = 5, robots: Sequence[str] = ROB
 
 def table_batched(results: dict[str, Any]) -> str:
     lines = [f"N = {results['n_envs']} envs, {results['threads']} threads; medians of "
-             f"{results['rounds']} interleaved rounds; {results['cpu_count']} CPUs", "",
+             f"{results['rounds']} interleaved rounds; {results['cpu_count']} CPUs, 1-min load "
+             f"average {results.get('load_average_1min_before', float('nan')):.2f} before the "
+             "run", "",
              "| robot | row | per second | ratio |", "|---|---|---:|---:|"]
     for robot, row in results["robots"].items():
         for name, e in row.items():
@@ -345,12 +420,17 @@ def table_batched(results: dict[str, Any]) -> str:
                 lines.append(f"| {robot} | {name} | {e['per_s']:,.0f} {e['unit']} | |")
             else:
                 lines.append(f"| {robot} | {name} | | {e['ratio']:.2f} |")
-    lines += ["", "| robot | mode | serial fraction | µs per env step (serial) | Amdahl 2 / 16 / "
-              "64 cores | GIL bound 2 / 16 / 64 |", "|---|---|---:|---:|---|---|"]
+    lines += ["", "| robot | mode | step | serial fraction | µs per env step (serial) | "
+              "Amdahl 2 / 16 / 64 cores | GIL bound 2 / 16 / 64 |",
+              "|---|---|---|---:|---:|---|---|"]
     for robot, row in results["robots"].items():
-        for mode in ("residual", "torque"):
-            s = row[f"serial fraction {mode}"]
-            lines.append(f"| {robot} | {mode} | {s['serial_fraction']:.2f} | "
+        for mode, tag in (("residual", ""), ("torque", ""), ("residual", ", per-env step"),
+                          ("torque", ", per-env step")):
+            s = row.get(f"serial fraction {mode}{tag}")
+            if s is None:
+                continue
+            path = "per-env" if tag else "compiled"
+            lines.append(f"| {robot} | {mode} | {path} | {s['serial_fraction']:.2f} | "
                          f"{s['us_per_env_step']:.0f} ({s['us_serial_per_env_step']:.0f}) | "
                          f"{s['amdahl_2']:.2f} / {s['amdahl_16']:.2f} / "
                          f"{s['amdahl_64']:.2f} | {s['gil_bound_2']:.2f} / "

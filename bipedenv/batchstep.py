@@ -27,7 +27,8 @@ import math
 from typing import Any
 
 import numpy as np
-from numba import njit
+from numba import carray, njit, types
+from numba.core.extending import intrinsic
 
 from bipedenv import steploop
 from bipedenv.controllers import kernels as K
@@ -48,7 +49,8 @@ FALL_NONE, FALL_UNSTABLE, FALL_HEIGHT, FALL_PITCH, FALL_CONTACT = 0, 1, 2, 3, 4
 # integer settings (ip)
 (I_ROBOT, I_RESIDUAL, I_MODE, I_IN_LOOP, I_FRAME_SKIP, I_EXCLUDE_X, I_QPOS_X, I_QPOS_Z,
  I_QPOS_PITCH, I_DOF_X, I_DOF_Z, I_DOF_PITCH, I_TERRAIN, I_TRUNK, I_TARGET, I_ACTION_RATE,
- I_PUSHES, I_STRIDE, I_GEOM, I_NPHASE, I_N) = range(21)
+ I_PUSHES, I_STRIDE, I_GEOM, I_NPHASE, I_M, I_D, I_WARN_ADDR, I_WARN_STRIDE, I_WARNINGS0,
+ I_N) = range(26)
 MODE_TORQUE, MODE_RESIDUAL, MODE_COMMAND = 0, 1, 2
 # float settings (fp)
 (F_HIP_X, F_HIP_Z, F_DT, F_HEIGHT_LO, F_HEIGHT_HI, F_PITCH_LO, F_PITCH_HI, F_X_LO, F_X_HI,
@@ -239,8 +241,9 @@ def _step_env(fns: np.ndarray, m: int, d: int, ip: np.ndarray, fp: np.ndarray, r
               ctrl: np.ndarray, xfrc: np.ndarray, push_bodies: np.ndarray,
               push_xfrc: np.ndarray,
               qpos: np.ndarray, qvel: np.ndarray, subtree_com: np.ndarray,
-              subtree_linvel: np.ndarray, cfrc_ext: np.ndarray, warning_number: np.ndarray,
-              warn_idx: np.ndarray, warnings0: int, ncon: np.ndarray, contacts: np.ndarray,
+              subtree_linvel: np.ndarray, cfrc_ext: np.ndarray, warn_addr: int,
+              warn_stride: int, warn_idx: np.ndarray, warnings0: int, ncon: np.ndarray,
+              contacts: np.ndarray,
               foot_slot: np.ndarray, foot_flags: np.ndarray, foot_bodies: np.ndarray,
               joint_qpos: np.ndarray, joint_dof: np.ndarray, phase_src: np.ndarray,
               phase_index: np.ndarray, reference_ctrl: np.ndarray, push_force: np.ndarray,
@@ -308,7 +311,7 @@ def _step_env(fns: np.ndarray, m: int, d: int, ip: np.ndarray, fp: np.ndarray, r
         cost = pairwise_sum(square, 0, fs * nu) / (fs * nu)
     count = 0
     for w in range(warn_idx.size):
-        count += warning_number[warn_idx[w]]
+        count += load_i32(warn_addr + warn_idx[w] * warn_stride)
     total = 0.0
     for j in range(qpos.size):
         total += qpos[j] * qpos[j]
@@ -320,7 +323,7 @@ def _step_env(fns: np.ndarray, m: int, d: int, ip: np.ndarray, fp: np.ndarray, r
     terrain = ip[I_TERRAIN]
     stride, goff = ip[I_STRIDE], ip[I_GEOM]
     for k in range(foot_flags.size):
-        foot_flags[k] = False
+        foot_flags[k] = 0.0
     other = -1
     base_addr = contacts[0]
     for c in range(ncon[0]):
@@ -335,7 +338,7 @@ def _step_env(fns: np.ndarray, m: int, d: int, ip: np.ndarray, fp: np.ndarray, r
             continue
         k = foot_slot[g]
         if k >= 0:
-            foot_flags[k] = True
+            foot_flags[k] = 1.0
         elif other < 0:
             other = g
     hip_x = qpos[qx] + fp[F_HIP_X]
@@ -401,7 +404,7 @@ def _step_env(fns: np.ndarray, m: int, d: int, ip: np.ndarray, fp: np.ndarray, r
         obs_buf[i + nj + j] = qvel[joint_dof[j]]
     i += 2 * nj
     for k in range(foot_flags.size):
-        obs_buf[i + k] = 1.0 if foot_flags[k] else 0.0
+        obs_buf[i + k] = foot_flags[k]
     i += foot_flags.size
     nsides = phase_src.shape[0]
     nphase = ip[I_NPHASE]
@@ -451,7 +454,7 @@ def _step_env(fns: np.ndarray, m: int, d: int, ip: np.ndarray, fp: np.ndarray, r
         r[c + 2 * s + 1] = cfrc_ext[6 * foot_bodies[s] + 5]
     c = layout[L_FEET]
     for k in range(foot_flags.size):
-        r[c + k] = 1.0 if foot_flags[k] else 0.0
+        r[c + k] = foot_flags[k]
     c = layout[L_PHASES]
     if in_loop:
         for s in range(nsides):
@@ -485,18 +488,140 @@ def _step_env(fns: np.ndarray, m: int, d: int, ip: np.ndarray, fp: np.ndarray, r
     truncated[row] = terrain_end
 
 
+# --- one call per step: the arrays passed by address --------------------------------------
+# numba's dispatcher unboxes every argument of a call holding the GIL (~0.2 us each): the ~70
+# arrays of _step_env cost more than the rest of the Python per step. _step_packed takes a
+# table of their addresses and shapes instead (bound once per env) and rebuilds the views.
+_SLOTS: tuple[tuple[str, str, int], ...] = (  # (name, dtype, ndim), in _step_env's order
+    ("fns", "i8", 1), ("act", "f8", 1), ("last_action", "f8", 1), ("offset", "f8", 1),
+    ("center", "f8", 1), ("scale", "f8", 1), ("lo", "f8", 1), ("hi", "f8", 1),
+    ("square", "f8", 1), ("torque", "f8", 1), ("command_slots", "i8", 1),
+    ("command_nominal", "f8", 1), ("command_bounds", "f8", 1), ("time", "f8", 1),
+    ("kqpos", "f8", 1), ("kqvel", "f8", 1), ("sensordata", "f8", 1), ("site_xpos", "f8", 1),
+    ("xanchor", "f8", 1), ("xaxis", "f8", 1), ("ksubtree_com", "f8", 1),
+    ("ksubtree_linvel", "f8", 1), ("chain", "i8", 3), ("ctrlrange", "f8", 1), ("p", "f8", 1),
+    ("iv", "i8", 1), ("fv", "f8", 1), ("geo", "f8", 1), ("log", "f8", 1), ("ref", "f8", 1),
+    ("applied", "f8", 2), ("ctrl", "f8", 1), ("xfrc", "f8", 2), ("push_bodies", "i8", 1),
+    ("push_xfrc", "f8", 3), ("qpos", "f8", 1), ("qvel", "f8", 1), ("subtree_com", "f8", 1),
+    ("subtree_linvel", "f8", 1), ("cfrc_ext", "f8", 1), ("warn_idx", "i8", 1),
+    ("ncon", "i4", 1), ("contacts", "i8", 1), ("foot_slot", "i8", 1),
+    ("foot_flags", "f8", 1), ("foot_bodies", "i8", 1), ("joint_qpos", "i8", 1),
+    ("joint_dof", "i8", 1), ("phase_src", "i8", 2), ("phase_index", "i8", 1),
+    ("reference_ctrl", "f8", 1), ("push_force", "f8", 1), ("surface", "f8", 1),
+    ("xs", "f8", 1), ("scan_offsets", "f8", 1), ("obs_buf", "f8", 1), ("obs_low", "f4", 1),
+    ("obs_high", "f4", 1), ("layout", "i8", 1),
+)
+_SLOT = {name: k for k, (name, _, _) in enumerate(_SLOTS)}
+S_PUSH_BODIES, S_PUSH_XFRC = _SLOT["push_bodies"], _SLOT["push_xfrc"]
+
+
+def _pointer(nbtype: Any) -> Any:
+    """An intrinsic: integer address -> ``nbtype*`` (what ``numba.carray`` views)."""
+    @intrinsic
+    def as_pointer(typingctx, addr):  # type: ignore[no-untyped-def]
+        sig = types.CPointer(nbtype)(types.int64)
+
+        def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+            return builder.inttoptr(args[0], context.get_value_type(signature.return_type))
+
+        return sig, codegen
+    return as_pointer
+
+
+_f8_ptr = _pointer(types.float64)
+_f4_ptr = _pointer(types.float32)
+_i8_ptr = _pointer(types.int64)
+_i4_ptr = _pointer(types.int32)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _f1(tab: np.ndarray, k: int) -> np.ndarray:
+    return carray(_f8_ptr(tab[k, 0]), (tab[k, 1],))
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _f2(tab: np.ndarray, k: int) -> np.ndarray:
+    return carray(_f8_ptr(tab[k, 0]), (tab[k, 1], tab[k, 2]))
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _f3(tab: np.ndarray, k: int, n0: int) -> np.ndarray:
+    return carray(_f8_ptr(tab[k, 0]), (n0, tab[k, 2], tab[k, 3]))
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _i1(tab: np.ndarray, k: int) -> np.ndarray:
+    return carray(_i8_ptr(tab[k, 0]), (tab[k, 1],))
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _i2(tab: np.ndarray, k: int) -> np.ndarray:
+    return carray(_i8_ptr(tab[k, 0]), (tab[k, 1], tab[k, 2]))
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _i3(tab: np.ndarray, k: int) -> np.ndarray:
+    return carray(_i8_ptr(tab[k, 0]), (tab[k, 1], tab[k, 2], tab[k, 3]))
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _s1(tab: np.ndarray, k: int) -> np.ndarray:
+    return carray(_f4_ptr(tab[k, 0]), (tab[k, 1],))
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _n1(tab: np.ndarray, k: int) -> np.ndarray:
+    return carray(_i4_ptr(tab[k, 0]), (tab[k, 1],))
+
+
+@njit(cache=True, nogil=True)
+def _step_packed(tab: np.ndarray, ip: np.ndarray, fp: np.ndarray, row: int,
+                 actions: np.ndarray, obs: np.ndarray, rewards: np.ndarray,
+                 terminated: np.ndarray, truncated: np.ndarray, rec: np.ndarray) -> None:
+    """:func:`_step_env` on the arrays of ``tab`` (rows: :data:`_SLOTS`; address, shape)
+    and the scalars of ``ip`` (addresses of model and data, warning counters)."""
+    pushes = ip[I_PUSHES] != 0
+    # no push rows without pushes (the loop's test), as the env passes its empty defaults
+    npush = tab[S_PUSH_XFRC, 1] if pushes else 0
+    _step_env(_i1(tab, 0), ip[I_M], ip[I_D], ip, fp, row, actions,
+              _f1(tab, 1), _f1(tab, 2), _f1(tab, 3), _f1(tab, 4), _f1(tab, 5), _f1(tab, 6),
+              _f1(tab, 7), _f1(tab, 8), _f1(tab, 9), _i1(tab, 10), _f1(tab, 11),
+              _f1(tab, 12), _f1(tab, 13), _f1(tab, 14), _f1(tab, 15), _f1(tab, 16),
+              _f1(tab, 17), _f1(tab, 18), _f1(tab, 19), _f1(tab, 20), _f1(tab, 21),
+              _i3(tab, 22), _f1(tab, 23), _f1(tab, 24), _i1(tab, 25), _f1(tab, 26),
+              _f1(tab, 27), _f1(tab, 28), _f1(tab, 29), _f2(tab, 30), _f1(tab, 31),
+              _f2(tab, 32), _i1(tab, 33), _f3(tab, 34, npush), _f1(tab, 35), _f1(tab, 36),
+              _f1(tab, 37), _f1(tab, 38), _f1(tab, 39), ip[I_WARN_ADDR], ip[I_WARN_STRIDE],
+              _i1(tab, 40), ip[I_WARNINGS0], _n1(tab, 41), _i1(tab, 42), _i1(tab, 43),
+              _f1(tab, 44), _i1(tab, 45), _i1(tab, 46), _i1(tab, 47), _i2(tab, 48),
+              _i1(tab, 49), _f1(tab, 50), _f1(tab, 51), _f1(tab, 52), _f1(tab, 53),
+              _f1(tab, 54), _f1(tab, 55), _s1(tab, 56), _s1(tab, 57), _i1(tab, 58), obs,
+              rewards, terminated, truncated, rec)
+
+
+def _table(arrays: dict[str, np.ndarray]) -> np.ndarray:
+    """The address and shape of each array of :data:`_SLOTS` (each checked: dtype, number of
+    dimensions, C order: the views _step_packed rebuilds alias them)."""
+    tab = np.zeros((len(_SLOTS), 4), dtype=np.int64)
+    for k, (name, dtype, ndim) in enumerate(_SLOTS):
+        a = arrays[name]
+        if a.dtype != np.dtype(dtype) or a.ndim != ndim or not a.flags.c_contiguous:
+            raise TypeError(f"{name}: expected a C-ordered {ndim}-d {dtype} array, got "
+                            f"{a.dtype} {a.shape} {a.strides}")
+        tab[k, 0] = a.ctypes.data
+        tab[k, 1: 1 + ndim] = a.shape
+    return tab
+
+
 class Layout:
     """Columns of the per-env info record (one float64 row per env)."""
 
     def __init__(self, n_sides: int, n_feet: int, nu: int) -> None:
         widths = [1, 1, 1, 2, 2, 2 * n_sides, n_feet, n_sides, nu, 2, 1, 1, 1, 1, 1, len(TERMS)]
         self.starts = np.cumsum([0, *widths[:-1]]).astype(np.int64)
+        self.py_starts: tuple[int, ...] = tuple(int(k) for k in self.starts)
         self.width = int(sum(widths))
         self.n_sides, self.n_feet, self.nu = n_sides, n_feet, nu
-
-    def column(self, field: int, width: int = 1) -> slice:
-        start = int(self.starts[field])
-        return slice(start, start + width)
 
 
 def supports(env: Any) -> bool:
@@ -553,11 +678,13 @@ class BatchStepper:
         self._fall_names = ("", "sim_unstable", "trunk_height", "trunk_pitch") + tuple(
             f"contact:{env.model.geom(g).name}" for g in range(env.model.ngeom))
         self._phase_cache: dict[tuple[int, ...], tuple[str, ...]] = {}
-        self._foot_flags = np.zeros(phys.foot_geom_ids.size, dtype=np.bool_)
+        self._foot_flags = np.zeros(phys.foot_geom_ids.size)  # 1.0: touching
         nu = env.model.nu
         self._torque = np.zeros(nu)
         self._square = np.zeros(max(env.frame_skip * nu, env.action_space.shape[0], nu))
         self._act = np.zeros(env.action_space.shape[0])
+        self._offset = np.zeros(nu)
+        self._warn_idx = np.array([int(w) for w in base._UNSTABLE_WARNINGS], dtype=np.int64)
 
     def _key(self) -> tuple[Any, ...]:
         env = self.env
@@ -611,25 +738,37 @@ class BatchStepper:
         self._ip, self._fp = ip, fp
         command = env._action_mode == "command"
         phase_src, phase_index = _phase_tables(env)
-        empty_int = steploop._EMPTY_INT
-        self._head = (self._fns, env.model._address, data._address, ip, fp)
-        self._mid = (
-            self._act, env._last_action, env._zero_offset.copy(), env._ctrl_center,
-            env._ctrl_scale, env._ctrl_low, env._ctrl_high, self._square, self._torque,
-            env._command_slots if command else empty_int,
-            env._command_nominal if command else steploop._EMPTY,
-            env._command_bounds if command else steploop._EMPTY,
-            *a[:17], env._applied, a[17], a[18])
-        self._tail = (
-            data.qpos, data.qvel, data.subtree_com.reshape(-1), data.subtree_linvel.reshape(-1),
-            data.cfrc_ext.reshape(-1), data.warning.number,
-            np.array([int(w) for w in base._UNSTABLE_WARNINGS], dtype=np.int64))
-        self._tail2 = (
-            ncon, contacts, phys._foot_slot.astype(np.int64), self._foot_flags,
-            phys._foot_bodies.astype(np.int64), phys.joint_qpos.astype(np.int64),
-            phys.joint_dof.astype(np.int64), phase_src, phase_index, env._reference_ctrl,
-            env._push_force, profile.surface, profile.xs, env._scan_offsets, env._obs_buf,
-            env._obs_low, env._obs_high, self.layout.starts)
+        warn = data.warning.number  # a strided view: (lastinfo, number) pairs
+        ip[I_M], ip[I_D] = env.model._address, data._address
+        ip[I_WARN_ADDR], ip[I_WARN_STRIDE] = warn.ctypes.data, warn.strides[0]
+        kernel = dict(zip(("time", "kqpos", "kqvel", "sensordata", "site_xpos", "xanchor",
+                           "xaxis", "ksubtree_com", "ksubtree_linvel", "chain", "ctrlrange",
+                           "p", "iv", "fv", "geo", "log", "ref"), a[:17], strict=True))
+        arrays = {
+            "fns": self._fns, "act": self._act, "last_action": env._last_action,
+            "offset": self._offset, "center": env._ctrl_center, "scale": env._ctrl_scale,
+            "lo": env._ctrl_low, "hi": env._ctrl_high, "square": self._square,
+            "torque": self._torque,
+            "command_slots": env._command_slots if command else steploop._EMPTY_INT,
+            "command_nominal": env._command_nominal if command else steploop._EMPTY,
+            "command_bounds": env._command_bounds if command else steploop._EMPTY,
+            **kernel, "applied": env._applied, "ctrl": a[17], "xfrc": a[18],
+            "push_bodies": env._push_body_array, "push_xfrc": env._push_steps,
+            "qpos": data.qpos, "qvel": data.qvel, "subtree_com": data.subtree_com.reshape(-1),
+            "subtree_linvel": data.subtree_linvel.reshape(-1),
+            "cfrc_ext": data.cfrc_ext.reshape(-1), "warn_idx": self._warn_idx,
+            "ncon": ncon, "contacts": contacts,
+            "foot_slot": phys._foot_slot.astype(np.int64), "foot_flags": self._foot_flags,
+            "foot_bodies": phys._foot_bodies.astype(np.int64),
+            "joint_qpos": phys.joint_qpos.astype(np.int64),
+            "joint_dof": phys.joint_dof.astype(np.int64), "phase_src": phase_src,
+            "phase_index": phase_index, "reference_ctrl": env._reference_ctrl,
+            "push_force": env._push_force, "surface": profile.surface, "xs": profile.xs,
+            "scan_offsets": env._scan_offsets, "obs_buf": env._obs_buf,
+            "obs_low": env._obs_low, "obs_high": env._obs_high, "layout": self.layout.starts,
+        }
+        self._tab = _table(arrays)
+        self._arrays = arrays  # the table's addresses point into these: keep them alive
         self._bound = key
 
     def step(self, row: int, actions: np.ndarray, obs: np.ndarray, rewards: np.ndarray,
@@ -643,64 +782,66 @@ class BatchStepper:
         if bound is None or any(a is not b for a, b in zip(bound, self._key(), strict=True)):
             self._bind()
         self._fp[F_RESIDUAL_SCALE] = env._residual_scale
+        ip = self._ip
         if env._pushes.enabled:
-            self._ip[I_PUSHES] = 1
-            bodies, forces = env._push_schedule(float(env.data.time))
+            ip[I_PUSHES] = 1
+            # into the env's own push buffers (the table's push rows)
+            env._push_schedule(float(env.data.time))
         else:
-            self._ip[I_PUSHES] = 0
-            bodies, forces = steploop._NO_BODY, steploop._NO_PUSH
+            ip[I_PUSHES] = 0
+        ip[I_WARNINGS0] = env._warnings0
         warnings = base._MUJOCO_WARNINGS
         before = warnings.n
         # looked up at call time, so a profile can time the GIL-free call in place
-        _step_env(*self._head, row, actions, *self._mid, bodies, forces, *self._tail,
-                  env._warnings0, *self._tail2, obs, rewards, terminated, truncated, rec)
+        _step_packed(self._tab, ip, self._fp, row, actions, obs, rewards, terminated,
+                     truncated, rec)
         if env._reference_in_loop:
             env._reference._phases = ()  # what Reference.stepped does
             self._bound[1]._dirty = True  # type: ignore[index]
         return warnings.n - before
 
     # --- the info, from the record -------------------------------------------------------
-    def fall(self, code: float) -> str:
-        return self._fall_names[int(code)]
-
-    def phases(self, codes: np.ndarray) -> tuple[str, ...]:
+    def phases(self, codes: tuple[int, ...]) -> tuple[str, ...]:
+        """``info["phases"]`` from the record's phase codes (one tuple object per code pair)."""
         if not self.env._reference_in_loop:
             return ()
-        key = tuple(int(c) for c in codes)
-        names = self._phase_cache.get(key)
+        names = self._phase_cache.get(codes)
         if names is None:
-            names = self._phase_cache[key] = tuple(self.env._phase_names[k] for k in key)
+            names = self._phase_cache[codes] = tuple(self.env._phase_names[k] for k in codes)
         return names
 
     def info(self, r: np.ndarray, warnings: int) -> dict[str, Any]:
-        """The env's step info from its record row ``r`` (what ``BipedEnv.step`` returns)."""
+        """The env's step info from its record row ``r`` (what ``BipedEnv.step`` returns):
+        one copy of the row, the arrays views of it, the scalars from one ``tolist``."""
         lay = self.layout
-        s = lay.starts
+        (t_time, t_x, t_xvel, t_com, t_comvel, t_grf, t_feet, t_phases, t_ref, t_push,
+         t_active, t_fall, t_unstable, t_end, _, t_terms) = lay.py_starts
         ns, nf, nu = lay.n_sides, lay.n_feet, lay.nu
-        numpy_velocity = not r[s[L_UNSTABLE]]
+        row = r.copy()
+        v = row.tolist()
+        unstable = bool(v[t_unstable])
         info: dict[str, Any] = {
-            "time": float(r[s[L_TIME]]),
-            "x_position": r[s[L_X]],  # np.float64, as BipedPhysics.hip_x
+            "time": v[t_time],
+            "x_position": row[t_x],  # np.float64, as BipedPhysics.hip_x
             # np.float64 where the single env's is (a difference of hip_x values)
-            "x_velocity": r[s[L_XVEL]] if numpy_velocity else float(r[s[L_XVEL]]),
-            "com": r[s[L_COM]: s[L_COM] + 2].copy(),
-            "com_velocity": r[s[L_COMVEL]: s[L_COMVEL] + 2].copy(),
-            "grf": r[s[L_GRF]: s[L_GRF] + 2 * ns].reshape(ns, 2).copy(),
-            "foot_contacts": r[s[L_FEET]: s[L_FEET] + nf] != 0.0,
-            "phases": self.phases(r[s[L_PHASES]: s[L_PHASES] + ns]),
-            "reference_torques": r[s[L_REF]: s[L_REF] + nu].copy(),
-            "push_active": bool(r[s[L_PUSH_ACTIVE]]),
-            "push_force": r[s[L_PUSH]: s[L_PUSH] + 2].copy(),
-            "fall": self._fall_names[int(r[s[L_FALL]])],
-            "sim_unstable": bool(r[s[L_UNSTABLE]]),
-            "terrain_end": bool(r[s[L_TERRAIN_END]]),
+            "x_velocity": v[t_xvel] if unstable else row[t_xvel],
+            "com": row[t_com: t_com + 2],
+            "com_velocity": row[t_comvel: t_comvel + 2],
+            "grf": row[t_grf: t_grf + 2 * ns].reshape(ns, 2),
+            "foot_contacts": row[t_feet: t_feet + nf] != 0.0,
+            "phases": self.phases(tuple(int(c) for c in v[t_phases: t_phases + ns])),
+            "reference_torques": row[t_ref: t_ref + nu],
+            "push_active": bool(v[t_active]),
+            "push_force": row[t_push: t_push + 2],
+            "fall": self._fall_names[int(v[t_fall])],
+            "sim_unstable": unstable,
+            "terrain_end": bool(v[t_end]),
             "mujoco_warnings": warnings,
         }
-        t = s[L_TERMS]
         for k, name in enumerate(TERMS):
-            info[name] = float(r[t + k])
-        if numpy_velocity and self.env._target_speed is None:
-            info["reward_forward"] = r[t]  # weight x np.float64 velocity
+            info[name] = v[t_terms + k]
+        if not unstable and self.env._target_speed is None:
+            info["reward_forward"] = row[t_terms]  # weight x np.float64 velocity
         return info
 
     def sync(self) -> None:
@@ -718,42 +859,39 @@ def batched_info(steppers: list[BatchStepper], rec: np.ndarray,
     (what ``VectorEnv._add_info`` builds from the single infos: an array per key, the same
     dtypes, a mask ``"_" + key`` of all True)."""
     lay = steppers[0].layout
-    s = lay.starts
+    (t_time, t_x, t_xvel, t_com, t_comvel, t_grf, t_feet, t_phases, t_ref, t_push,
+     t_active, t_fall, t_unstable, t_end, _, t_terms) = lay.py_starts
     n = rec.shape[0]
     ns, nf, nu = lay.n_sides, lay.n_feet, lay.nu
-
-    def cols(field: int, width: int) -> np.ndarray:
-        return rec[:, s[field]: s[field] + width].copy()
-
     fall = np.empty(n, dtype=object)
     phases = np.empty(n, dtype=object)
+    codes = rec[:, t_phases: t_phases + ns].astype(np.int64).tolist()
+    falls = rec[:, t_fall].astype(np.int64).tolist()
     for i, st in enumerate(steppers):
-        r = rec[i]
-        fall[i] = st._fall_names[int(r[s[L_FALL]])]
-        phases[i] = st.phases(r[s[L_PHASES]: s[L_PHASES] + ns])
+        fall[i] = st._fall_names[falls[i]]
+        phases[i] = st.phases(tuple(codes[i]))
     info: dict[str, Any] = {
-        "time": cols(L_TIME, 1)[:, 0],
-        "x_position": cols(L_X, 1)[:, 0],
-        "x_velocity": cols(L_XVEL, 1)[:, 0],
-        "com": cols(L_COM, 2),
-        "com_velocity": cols(L_COMVEL, 2),
-        "grf": cols(L_GRF, 2 * ns).reshape(n, ns, 2),
-        "foot_contacts": cols(L_FEET, nf) != 0.0,
+        "time": rec[:, t_time].copy(),
+        "x_position": rec[:, t_x].copy(),
+        "x_velocity": rec[:, t_xvel].copy(),
+        "com": rec[:, t_com: t_com + 2].copy(),
+        "com_velocity": rec[:, t_comvel: t_comvel + 2].copy(),
+        "grf": rec[:, t_grf: t_grf + 2 * ns].reshape(n, ns, 2).copy(),
+        "foot_contacts": rec[:, t_feet: t_feet + nf] != 0.0,
         "phases": phases,
-        "reference_torques": cols(L_REF, nu),
-        "push_active": cols(L_PUSH_ACTIVE, 1)[:, 0] != 0.0,
-        "push_force": cols(L_PUSH, 2),
+        "reference_torques": rec[:, t_ref: t_ref + nu].copy(),
+        "push_active": rec[:, t_active] != 0.0,
+        "push_force": rec[:, t_push: t_push + 2].copy(),
         "fall": fall,
-        "sim_unstable": cols(L_UNSTABLE, 1)[:, 0] != 0.0,
-        "terrain_end": cols(L_TERRAIN_END, 1)[:, 0] != 0.0,
+        "sim_unstable": rec[:, t_unstable] != 0.0,
+        "terrain_end": rec[:, t_end] != 0.0,
         "mujoco_warnings": warnings.astype(int),
     }
-    terms = cols(L_TERMS, len(TERMS))
     for k, name in enumerate(TERMS):
-        info[name] = terms[:, k].copy()
+        info[name] = rec[:, t_terms + k].copy()
+    ones = np.ones(n, dtype=np.bool_)
     out: dict[str, Any] = {}
     for key, value in info.items():
         out[key] = value
-        out["_" + key] = np.ones(n, dtype=np.bool_)
+        out["_" + key] = ones.copy()
     return out
-
