@@ -16,9 +16,10 @@ ratios, as in :mod:`bipedenv.throughput`):
   env's own sub-envs) on 2 threads, and ``mujoco.rollout`` on 2 threads over that workload
   (one C call: the limit row); physics steps/s.
 - the serial fraction s: the share of a 1-thread batched step spent holding the GIL, timed in
-  place: outside the GIL-free physics loop (per-env step), or outside the compiled whole-step
-  call less numba's dispatch of it (the dispatch unboxes the arguments holding the GIL; timed
-  on a no-op function of the same arguments), and two projections of the thread scaling to 16
+  place in the thread's CPU time (other load on the machine drops out): outside the GIL-free
+  physics loop (per-env step), or outside the compiled whole-step call less numba's dispatch
+  of it (the dispatch unboxes the arguments holding the GIL; timed on a no-op function of the
+  same arguments), and two projections of the thread scaling to 16
   and 64 cores from it: Amdahl's 1 / (s + (1 - s) / n) (the serial part overlaps nothing) and
   the GIL bound min(n, 1 / s) (a thread's Python runs while the other threads' physics
   does, so at most one GIL's worth of Python per unit time limits the batch);
@@ -56,6 +57,12 @@ BATCHED_TARGETS: tuple[tuple[str, float, str], ...] = (
     ("PPO batched / DummyVecEnv", 1.5, "PPO through the adapter >= 1.5 x PPO on DummyVecEnv, "
                                        "8 envs"),
 )
+
+
+# The serial-fraction timings: this thread's CPU time, so that other work on the machine
+# (which preempts this process) does not count as either part; with one thread the batch runs
+# entirely in this thread.
+_clock = time.thread_time
 
 
 def _rate(fn: Callable[[], int], seconds: float) -> float:
@@ -190,18 +197,21 @@ def serial_fraction(robot: str, mode: str, steps: int = 200,
            else _zeros(venv.action_space.shape))
     inside = [0.0]
     calls = [0]
+    timed = [0]
     loop, mj, whole = steploop._loop, base.mujoco, batchstep._step_packed
 
     def timed_loop(*args: Any) -> None:
-        t = time.perf_counter()
+        t = _clock()
         loop(*args)
-        inside[0] += time.perf_counter() - t
+        inside[0] += _clock() - t
+        timed[0] += 1
 
     def timed_whole(*args: Any) -> None:
-        t = time.perf_counter()
+        t = _clock()
         whole(*args)
-        inside[0] += time.perf_counter() - t
+        inside[0] += _clock() - t
         calls[0] += 1
+        timed[0] += 1
 
     class _TimedMujoco:
         def __getattr__(self, name: str) -> Any:
@@ -209,33 +219,48 @@ def serial_fraction(robot: str, mode: str, steps: int = 200,
 
         @staticmethod
         def mj_step(*args: Any, **kwargs: Any) -> None:
-            t = time.perf_counter()
+            t = _clock()
             mj.mj_step(*args, **kwargs)
-            inside[0] += time.perf_counter() - t
+            inside[0] += _clock() - t
+            timed[0] += 1
 
     for _ in range(20):
         venv.step(act())
     steploop._loop, base.mujoco = timed_loop, _TimedMujoco()
     batchstep._step_packed = timed_whole
     try:
-        start = time.perf_counter()
+        start = _clock()
         for _ in range(steps):
             venv.step(act())
-        total = time.perf_counter() - start
+        total = _clock() - start
     finally:
         steploop._loop, base.mujoco = loop, mj
         batchstep._step_packed = whole
     dispatch = _dispatch_seconds(venv) if calls[0] else 0.0
     venv.close()
-    serial = total - inside[0] + calls[0] * dispatch
+    # a timed call's clock reads fall outside it (one read's worth: not the env's time)
+    clock = _clock_seconds()
+    serial = total - inside[0] + calls[0] * dispatch - timed[0] * clock
     s = serial / total
     per_env = 1e6 / (steps * N_ENVS)
     return {"serial_fraction": s, "us_per_env_step": total * per_env,
             "us_serial_per_env_step": serial * per_env, "us_dispatch": dispatch * 1e6,
+            "us_clock_read": clock * 1e6,
             # Amdahl: the serial part overlaps nothing. The GIL bound: a thread's serial part
             # overlaps the other threads' GIL-free physics, so n threads reach min(n, 1 / s).
             **{f"amdahl_{n}": 1.0 / (s + (1.0 - s) / n) for n in (2, 16, 64)},
             **{f"gil_bound_{n}": min(float(n), 1.0 / s) for n in (2, 16, 64)}}
+
+
+def _clock_seconds(reads: int = 2000) -> float:
+    """Seconds one read of the serial-fraction clock takes (a system call on some VMs)."""
+    best = float("inf")
+    for _ in range(5):
+        start = _clock()
+        for _ in range(reads):
+            _clock()
+        best = min(best, (_clock() - start) / (reads + 1))
+    return best
 
 
 def _dispatch_seconds(venv: Any, calls: int = 2000) -> float:
@@ -264,10 +289,10 @@ def _dispatch_seconds(venv: Any, calls: int = 2000) -> float:
         pass
 
     noop(*args)  # compile
-    start = time.perf_counter()
+    start = _clock()
     for _ in range(calls):
         noop(*args)
-    return (time.perf_counter() - start) / calls
+    return (_clock() - start) / calls
 
 
 def _ppo_probe(backend: str, robot: str, steps: int) -> Callable[[], int]:

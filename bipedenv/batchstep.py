@@ -50,7 +50,7 @@ FALL_NONE, FALL_UNSTABLE, FALL_HEIGHT, FALL_PITCH, FALL_CONTACT = 0, 1, 2, 3, 4
 (I_ROBOT, I_RESIDUAL, I_MODE, I_IN_LOOP, I_FRAME_SKIP, I_EXCLUDE_X, I_QPOS_X, I_QPOS_Z,
  I_QPOS_PITCH, I_DOF_X, I_DOF_Z, I_DOF_PITCH, I_TERRAIN, I_TRUNK, I_TARGET, I_ACTION_RATE,
  I_PUSHES, I_STRIDE, I_GEOM, I_NPHASE, I_M, I_D, I_WARN_ADDR, I_WARN_STRIDE, I_WARNINGS0,
- I_N) = range(26)
+ I_LIMIT, I_N) = range(27)
 MODE_TORQUE, MODE_RESIDUAL, MODE_COMMAND = 0, 1, 2
 # float settings (fp)
 (F_HIP_X, F_HIP_Z, F_DT, F_HEIGHT_LO, F_HEIGHT_HI, F_PITCH_LO, F_PITCH_HI, F_X_LO, F_X_HI,
@@ -250,10 +250,13 @@ def _step_env(fns: np.ndarray, m: int, d: int, ip: np.ndarray, fp: np.ndarray, r
               surface: np.ndarray, xs: np.ndarray, scan_offsets: np.ndarray,
               obs_buf: np.ndarray, obs_low: np.ndarray, obs_high: np.ndarray,
               layout: np.ndarray, obs: np.ndarray, rewards: np.ndarray,
-              terminated: np.ndarray, truncated: np.ndarray, rec: np.ndarray) -> None:
+              terminated: np.ndarray, truncated: np.ndarray, rec: np.ndarray,
+              elapsed: np.ndarray, done: np.ndarray) -> None:
     """One policy step of env ``row``: ``BipedEnv.step`` on ``actions[row]`` (checked by the
-    caller), its observation into ``obs[row]``, reward, terminated, truncated (terrain end)
-    into theirs, the info's numbers into ``rec[row]`` (columns: :class:`Layout`)."""
+    caller), its observation into ``obs[row]``, reward, terminated, truncated (terrain end or
+    the batch's time limit ``ip[I_LIMIT]``, 0: none) into theirs, the info's numbers into
+    ``rec[row]`` (columns: :class:`Layout`); the episode's step count ``elapsed[row]`` and
+    whether it ended, ``done[row]``."""
     fs = ip[I_FRAME_SKIP]
     mode = ip[I_MODE]
     in_loop = ip[I_IN_LOOP] != 0
@@ -485,7 +488,11 @@ def _step_env(fns: np.ndarray, m: int, d: int, ip: np.ndarray, fp: np.ndarray, r
     r[c + 5] = r_rate
     rewards[row] = reward
     terminated[row] = term
-    truncated[row] = terrain_end
+    elapsed[row] += 1
+    limit = ip[I_LIMIT]
+    trunc = terrain_end or (limit > 0 and elapsed[row] >= limit)
+    truncated[row] = trunc
+    done[row] = term or trunc
 
 
 # --- one call per step: the arrays passed by address --------------------------------------
@@ -577,7 +584,8 @@ def _n1(tab: np.ndarray, k: int) -> np.ndarray:
 @njit(cache=True, nogil=True)
 def _step_packed(tab: np.ndarray, ip: np.ndarray, fp: np.ndarray, row: int,
                  actions: np.ndarray, obs: np.ndarray, rewards: np.ndarray,
-                 terminated: np.ndarray, truncated: np.ndarray, rec: np.ndarray) -> None:
+                 terminated: np.ndarray, truncated: np.ndarray, rec: np.ndarray,
+                 elapsed: np.ndarray, done: np.ndarray) -> None:
     """:func:`_step_env` on the arrays of ``tab`` (rows: :data:`_SLOTS`; address, shape)
     and the scalars of ``ip`` (addresses of model and data, warning counters)."""
     pushes = ip[I_PUSHES] != 0
@@ -596,7 +604,7 @@ def _step_packed(tab: np.ndarray, ip: np.ndarray, fp: np.ndarray, row: int,
               _f1(tab, 44), _i1(tab, 45), _i1(tab, 46), _i1(tab, 47), _i2(tab, 48),
               _i1(tab, 49), _f1(tab, 50), _f1(tab, 51), _f1(tab, 52), _f1(tab, 53),
               _f1(tab, 54), _f1(tab, 55), _s1(tab, 56), _s1(tab, 57), _i1(tab, 58), obs,
-              rewards, terminated, truncated, rec)
+              rewards, terminated, truncated, rec, elapsed, done)
 
 
 def _table(arrays: dict[str, np.ndarray]) -> np.ndarray:
@@ -684,6 +692,11 @@ class BatchStepper:
         self._square = np.zeros(max(env.frame_skip * nu, env.action_space.shape[0], nu))
         self._act = np.zeros(env.action_space.shape[0])
         self._offset = np.zeros(nu)
+        self._in_loop = env._reference_in_loop
+        self._limit = 0
+        self._residual_scale = env._residual_scale
+        self._pushes = False
+        self._warnings0 = 0
         self._warn_idx = np.array([int(w) for w in base._UNSTABLE_WARNINGS], dtype=np.int64)
 
     def _key(self) -> tuple[Any, ...]:
@@ -693,6 +706,12 @@ class BatchStepper:
 
     def unbind(self) -> None:
         self._bound = None
+
+    def set_limit(self, max_episode_steps: int | None) -> None:
+        """The batch's time limit (truncation after that many steps; None: none)."""
+        self._limit = 0 if max_episode_steps is None else int(max_episode_steps)
+        if self._bound is not None:
+            self._ip[I_LIMIT] = self._limit
 
     def _bind(self) -> None:
         env = self.env
@@ -735,6 +754,10 @@ class BatchStepper:
         fp[F_ACTION_RATE_W] = env._action_rate_cost_weight
         grid = profile.grid
         fp[F_GRID_X_MIN], fp[F_GRID_SPACING] = grid.x_min, grid.spacing
+        ip[I_LIMIT] = self._limit
+        ip[I_WARNINGS0] = self._warnings0 = env._warnings0
+        ip[I_PUSHES] = self._pushes = env._pushes.enabled
+        fp[F_RESIDUAL_SCALE] = self._residual_scale = env._residual_scale
         self._ip, self._fp = ip, fp
         command = env._action_mode == "command"
         phase_src, phase_index = _phase_tables(env)
@@ -772,32 +795,39 @@ class BatchStepper:
         self._bound = key
 
     def step(self, row: int, actions: np.ndarray, obs: np.ndarray, rewards: np.ndarray,
-             terminated: np.ndarray, truncated: np.ndarray, rec: np.ndarray) -> int:
-        """Step the env on ``actions[row]`` (float64, checked) into row ``row`` of the arrays;
-        returns the number of MuJoCo warnings issued (``info["mujoco_warnings"]``)."""
+             terminated: np.ndarray, truncated: np.ndarray, rec: np.ndarray,
+             elapsed: np.ndarray, done: np.ndarray) -> int:
+        """Step the env on ``actions[row]`` (float64, checked) into row ``row`` of the arrays
+        (``_step_env``'s); returns the number of MuJoCo warnings issued
+        (``info["mujoco_warnings"]``)."""
         env = self.env
         if env._closed:
             env._check_open("step")
         bound = self._bound
-        if bound is None or any(a is not b for a, b in zip(bound, self._key(), strict=True)):
+        impl = env._reference.controller.impl if self._in_loop else None
+        if (bound is None or bound[0] is not env.data or bound[1] is not impl
+                or bound[2] is not env.biped.profile):
             self._bind()
-        self._fp[F_RESIDUAL_SCALE] = env._residual_scale
         ip = self._ip
-        if env._pushes.enabled:
-            ip[I_PUSHES] = 1
+        scale = env._residual_scale
+        if scale != self._residual_scale:  # a ramp changes it
+            self._fp[F_RESIDUAL_SCALE] = self._residual_scale = scale
+        pushes = env._pushes.enabled
+        if pushes:
             # into the env's own push buffers (the table's push rows)
             env._push_schedule(float(env.data.time))
-        else:
-            ip[I_PUSHES] = 0
-        ip[I_WARNINGS0] = env._warnings0
+        if pushes != self._pushes:
+            ip[I_PUSHES] = self._pushes = pushes
+        if env._warnings0 != self._warnings0:
+            ip[I_WARNINGS0] = self._warnings0 = env._warnings0
         warnings = base._MUJOCO_WARNINGS
         before = warnings.n
         # looked up at call time, so a profile can time the GIL-free call in place
         _step_packed(self._tab, ip, self._fp, row, actions, obs, rewards, terminated,
-                     truncated, rec)
-        if env._reference_in_loop:
+                     truncated, rec, elapsed, done)
+        if impl is not None:
             env._reference._phases = ()  # what Reference.stepped does
-            self._bound[1]._dirty = True  # type: ignore[index]
+            impl._dirty = True
         return warnings.n - before
 
     # --- the info, from the record -------------------------------------------------------
@@ -854,7 +884,7 @@ class BatchStepper:
 
 
 def batched_info(steppers: list[BatchStepper], rec: np.ndarray,
-                 warnings: np.ndarray) -> dict[str, Any]:
+                 warnings: list[int]) -> dict[str, Any]:
     """Gymnasium's batched info of a step in which every env was stepped by its stepper
     (what ``VectorEnv._add_info`` builds from the single infos: an array per key, the same
     dtypes, a mask ``"_" + key`` of all True)."""
@@ -870,28 +900,31 @@ def batched_info(steppers: list[BatchStepper], rec: np.ndarray,
     for i, st in enumerate(steppers):
         fall[i] = st._fall_names[falls[i]]
         phases[i] = st.phases(tuple(codes[i]))
+    # one copy of the records in column order: each scalar key's array one row of it
+    cols = np.ascontiguousarray(rec.T)
+    flags = cols != 0.0
     info: dict[str, Any] = {
-        "time": rec[:, t_time].copy(),
-        "x_position": rec[:, t_x].copy(),
-        "x_velocity": rec[:, t_xvel].copy(),
+        "time": cols[t_time],
+        "x_position": cols[t_x],
+        "x_velocity": cols[t_xvel],
         "com": rec[:, t_com: t_com + 2].copy(),
         "com_velocity": rec[:, t_comvel: t_comvel + 2].copy(),
         "grf": rec[:, t_grf: t_grf + 2 * ns].reshape(n, ns, 2).copy(),
         "foot_contacts": rec[:, t_feet: t_feet + nf] != 0.0,
         "phases": phases,
         "reference_torques": rec[:, t_ref: t_ref + nu].copy(),
-        "push_active": rec[:, t_active] != 0.0,
+        "push_active": flags[t_active],
         "push_force": rec[:, t_push: t_push + 2].copy(),
         "fall": fall,
-        "sim_unstable": rec[:, t_unstable] != 0.0,
-        "terrain_end": rec[:, t_end] != 0.0,
-        "mujoco_warnings": warnings.astype(int),
+        "sim_unstable": flags[t_unstable],
+        "terrain_end": flags[t_end],
+        "mujoco_warnings": np.array(warnings, dtype=int),
     }
     for k, name in enumerate(TERMS):
-        info[name] = rec[:, t_terms + k].copy()
-    ones = np.ones(n, dtype=np.bool_)
+        info[name] = cols[t_terms + k]
+    masks = np.ones((len(info), n), dtype=np.bool_)
     out: dict[str, Any] = {}
-    for key, value in info.items():
+    for k, (key, value) in enumerate(info.items()):
         out[key] = value
-        out["_" + key] = ones.copy()
+        out["_" + key] = masks[k]
     return out

@@ -123,8 +123,8 @@ class BipedVectorEnv(VectorEnv):
             "num_threads", num_threads)
         self.num_threads = min(threads, self.num_envs)
         self.autoreset_mode = _autoreset_mode(autoreset_mode)
-        self.max_episode_steps = (None if max_episode_steps is None
-                                  else _positive_int("max_episode_steps", max_episode_steps))
+        self._max_episode_steps = (None if max_episode_steps is None
+                                   else _positive_int("max_episode_steps", max_episode_steps))
         render_mode = env_kwargs.pop("render_mode", None)
         self.envs: list[BTSLIPWalkerEnv] = [
             BTSLIPWalkerEnv(**env_kwargs, render_mode=render_mode if i == 0 else None)
@@ -158,16 +158,29 @@ class BipedVectorEnv(VectorEnv):
         # their MuJoCo warning counts; an env's entry of _infos is None while its info is
         # its row.
         self._rec = np.zeros((n, layout.width))
-        self._warnings = np.zeros(n, dtype=np.int64)
+        self._warnings = [0] * n
         # The env's Python-side contact scan and trunk height are behind its MjData (the
         # compiled step does not write them): synced before anyone reaches into the env.
-        self._stale = np.zeros(n, dtype=np.bool_)
+        self._stale = [False] * n
+        self.max_episode_steps = self._max_episode_steps  # the compiled steps apply it
         self._pool = (ThreadPoolExecutor(self.num_threads, thread_name_prefix="bipedenv")
                       if self.num_threads > 1 else None)
         self._has_reset = False
         self.closed = False
         self._np_random = None
         self._np_random_seed = None
+
+    @property
+    def max_episode_steps(self) -> int | None:
+        return self._max_episode_steps
+
+    @max_episode_steps.setter
+    def max_episode_steps(self, value: int | None) -> None:
+        self._max_episode_steps = None if value is None else _positive_int(
+            "max_episode_steps", value)
+        for stepper in self._steppers:
+            if stepper is not None:
+                stepper.set_limit(self._max_episode_steps)
 
     # --- the batch, per slice ----------------------------------------------------------------
     def _run(self, work: Any, *args: Any) -> None:
@@ -192,6 +205,7 @@ class BipedVectorEnv(VectorEnv):
     def _step_slice(self, indices: Iterable[int], actions: np.ndarray, act64: np.ndarray,
                     mode: AutoresetMode) -> None:
         envs, limit, steppers = self.envs, self.max_episode_steps, self._steppers
+        same_step = mode is AutoresetMode.SAME_STEP
         for i in indices:
             env = envs[i]
             if mode is AutoresetMode.NEXT_STEP and self._done[i]:
@@ -205,25 +219,21 @@ class BipedVectorEnv(VectorEnv):
                 continue
             stepper = steppers[i]
             if stepper is not None:
-                # one GIL-free call: obs, reward, terminated, truncated (terrain end) and the
-                # info record written into row i
+                # one GIL-free call: obs, reward, terminated, truncated (terrain end, time
+                # limit), the episode's step count, done and the info record, into row i
                 self._warnings[i] = stepper.step(i, act64, self._obs, self._rewards,
-                                                 self._terminated, self._truncated, self._rec)
+                                                 self._terminated, self._truncated, self._rec,
+                                                 self._elapsed, self._done)
                 self._stale[i] = True
                 self._infos[i] = None
-                self._elapsed[i] += 1
-                if limit is not None and self._elapsed[i] >= limit:
-                    self._truncated[i] = True
-                done = bool(self._terminated[i] or self._truncated[i])
-                if mode is AutoresetMode.SAME_STEP and done:
+                if same_step and self._done[i]:
                     self._final[i] = (self._obs[i].copy(), self._info_of(i))
                     self._obs[i], self._infos[i] = env.reset()
                     self._stale[i] = False
                     self._elapsed[i] = 0
-                    done = False
+                    self._done[i] = False
                 else:
                     self._final[i] = None
-                self._done[i] = done
                 continue
             obs, reward, terminated, truncated, info = env.step(actions[i])
             self._elapsed[i] += 1
@@ -304,7 +314,7 @@ class BipedVectorEnv(VectorEnv):
         if info is None:
             stepper = self._steppers[i]
             assert stepper is not None
-            info = self._infos[i] = stepper.info(self._rec[i], int(self._warnings[i]))
+            info = self._infos[i] = stepper.info(self._rec[i], self._warnings[i])
         return info
 
     def _info_list(self) -> list[dict[str, Any]]:
