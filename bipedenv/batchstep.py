@@ -8,8 +8,10 @@ Python holding the GIL, 0.4-0.5 of a batched step: threads stepping other envs w
 by address (``mj_step``, ``mj_subtreeVel``, ``mj_rnePostConstraint``; libm's ``exp`` and
 ``pow`` for the speed-tracking reward, the functions Python's ``math.exp`` and ``**`` call) and
 writes the observation row, reward, flags and a numeric record of the info into the batch's
-arrays. :class:`BatchStepper` binds one env to it; the batched env builds the info from the
-records (:meth:`BatchStepper.info`, :func:`batched_info`).
+arrays. It is entered through :func:`_step_packed`, which takes the ~60 arrays as one table of
+addresses (numba unboxes each argument of a call holding the GIL). :class:`BatchStepper` binds
+one env to it; the batched env builds the info from the records (:meth:`BatchStepper.info`,
+:func:`batched_info`).
 
 Bit for bit the single env's step: the same operations in the same order on the same values,
 reductions included (:func:`pairwise_sum` is numpy's ``add.reduce`` order, :func:`interp`

@@ -10,7 +10,10 @@ each taking the next env not yet stepped, overlap nearly all of it; the info is 
 those arrays. ``compiled_step=False`` steps every sub-env through its own ``step`` instead (the
 physics loop alone without the GIL, :mod:`bipedenv.steploop`): the same results, slower on
 several threads. A sub-env the compiled step cannot reproduce (the Python controller loop of
-``mapping="osc"``, ``render_mode="human"``) is stepped by its own ``step`` either way.
+``mapping="osc"``, ``render_mode="human"``) is stepped by its own ``step`` either way. The
+compiled step leaves a sub-env's Python-side contact scan and trunk height behind its MjData:
+``call``, ``get_attr`` and ``set_attr`` (and the SB3 adapter's) bring them up to date first,
+so reach the sub-envs through those rather than ``envs[i]`` directly.
 
 Semantics (Gymnasium 1.x):
 

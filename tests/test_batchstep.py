@@ -250,6 +250,36 @@ def test_envs_the_compiled_step_cannot_take_step_themselves() -> None:
                 np.testing.assert_array_equal(a[4][key], value)
 
 
+def test_supports_leaves_out_what_the_kernel_cannot_reproduce() -> None:
+    from bipedenv.envs.btslip_walker import BTSLIPWalkerEnv
+
+    class Shaped(BTSLIPWalkerEnv):
+        def step(self, action: Any) -> Any:
+            obs, reward, terminated, truncated, info = super().step(action)
+            return obs, 2.0 * reward, terminated, truncated, info
+
+    env = BTSLIPWalkerEnv()
+    assert batchstep.supports(env)
+    env.render_mode = "human"  # renders inside step (headless here: set, not opened)
+    assert not batchstep.supports(env)
+    assert not batchstep.supports(Shaped())
+    assert not batchstep.supports(BTSLIPWalkerEnv(mapping="osc"))
+    with pytest.raises(ValueError, match="own step"):
+        batchstep.BatchStepper(Shaped(), batchstep.Layout(2, 4, 6))
+
+
+def test_a_changed_time_limit_applies_to_the_compiled_steps() -> None:
+    venv = BipedVectorEnv(num_envs=2, max_episode_steps=50)
+    venv.reset(seed=0)
+    venv.max_episode_steps = 3
+    for _ in range(3):
+        _, _, terminated, truncated, _ = venv.step(np.zeros((2, 6)))
+    assert truncated.all() and not terminated.any()
+    with pytest.raises(ValueError, match="max_episode_steps"):
+        venv.max_episode_steps = 0
+    venv.close()
+
+
 def test_the_envs_python_state_is_synced_before_anyone_reads_it() -> None:
     venv = BipedVectorEnv(num_envs=2, terrain="rough")
     single = gym.make("BTSLIPWalker-v0", terrain="rough").unwrapped
