@@ -687,7 +687,7 @@ class BatchStepper:
         phys = env.physics
         self._fall_names = ("", "sim_unstable", "trunk_height", "trunk_pitch") + tuple(
             f"contact:{env.model.geom(g).name}" for g in range(env.model.ngeom))
-        self._phase_cache: dict[tuple[int, ...], tuple[str, ...]] = {}
+        self._phase_cache: dict[tuple[float, ...], tuple[str, ...]] = {}
         self._foot_flags = np.zeros(phys.foot_geom_ids.size)  # 1.0: touching
         nu = env.model.nu
         self._torque = np.zeros(nu)
@@ -833,13 +833,14 @@ class BatchStepper:
         return warnings.n - before
 
     # --- the info, from the record -------------------------------------------------------
-    def phases(self, codes: tuple[int, ...]) -> tuple[str, ...]:
+    def phases(self, codes: tuple[float, ...]) -> tuple[str, ...]:
         """``info["phases"]`` from the record's phase codes (one tuple object per code pair)."""
-        if not self.env._reference_in_loop:
+        if not self._in_loop:
             return ()
         names = self._phase_cache.get(codes)
         if names is None:
-            names = self._phase_cache[codes] = tuple(self.env._phase_names[k] for k in codes)
+            names = self._phase_cache[codes] = tuple(self.env._phase_names[int(k)]
+                                                     for k in codes)
         return names
 
     def info(self, r: np.ndarray, warnings: int) -> dict[str, Any]:
@@ -860,8 +861,8 @@ class BatchStepper:
             "com": row[t_com: t_com + 2],
             "com_velocity": row[t_comvel: t_comvel + 2],
             "grf": row[t_grf: t_grf + 2 * ns].reshape(ns, 2),
-            "foot_contacts": row[t_feet: t_feet + nf] != 0.0,
-            "phases": self.phases(tuple(int(c) for c in v[t_phases: t_phases + ns])),
+            "foot_contacts": row[t_feet: t_feet + nf].astype(np.bool_),  # 0.0 / 1.0
+            "phases": self.phases(tuple(v[t_phases: t_phases + ns])),
             "reference_torques": row[t_ref: t_ref + nu],
             "push_active": bool(v[t_active]),
             "push_force": row[t_push: t_push + 2],
@@ -897,10 +898,10 @@ def batched_info(steppers: list[BatchStepper], rec: np.ndarray,
     ns, nf, nu = lay.n_sides, lay.n_feet, lay.nu
     fall = np.empty(n, dtype=object)
     phases = np.empty(n, dtype=object)
-    codes = rec[:, t_phases: t_phases + ns].astype(np.int64).tolist()
-    falls = rec[:, t_fall].astype(np.int64).tolist()
+    codes = rec[:, t_phases: t_phases + ns].tolist()
+    falls = rec[:, t_fall].tolist()
     for i, st in enumerate(steppers):
-        fall[i] = st._fall_names[falls[i]]
+        fall[i] = st._fall_names[int(falls[i])]
         phases[i] = st.phases(tuple(codes[i]))
     # one copy of the records in column order: each scalar key's array one row of it
     cols = np.ascontiguousarray(rec.T)
@@ -912,7 +913,7 @@ def batched_info(steppers: list[BatchStepper], rec: np.ndarray,
         "com": rec[:, t_com: t_com + 2].copy(),
         "com_velocity": rec[:, t_comvel: t_comvel + 2].copy(),
         "grf": rec[:, t_grf: t_grf + 2 * ns].reshape(n, ns, 2).copy(),
-        "foot_contacts": rec[:, t_feet: t_feet + nf] != 0.0,
+        "foot_contacts": rec[:, t_feet: t_feet + nf].astype(np.bool_),  # 0.0 / 1.0
         "phases": phases,
         "reference_torques": rec[:, t_ref: t_ref + nu].copy(),
         "push_active": flags[t_active],

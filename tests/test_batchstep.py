@@ -109,6 +109,10 @@ CASES = {
                                    "pushes": [{"time": 0.3, "force": (80.0, 10.0),
                                                "duration": 0.1, "body": "trunk"}],
                                    "fall_penalty": 1.0, "reset_noise_scale": 0.02},
+    "7link-randomized-steps-frame-skip": {"friction_range": (0.5, 1.5),
+                                          "mass_scale_range": (0.8, 1.2),
+                                          "motor_strength_range": (0.8, 1.2),
+                                          "terrain": "steps", "frame_skip": 4},
 }
 
 # a fall cause each of these runs meets (each code path of the fall check)
