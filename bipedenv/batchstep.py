@@ -695,6 +695,7 @@ class BatchStepper:
         self._act = np.zeros(env.action_space.shape[0])
         self._offset = np.zeros(nu)
         self._in_loop = env._reference_in_loop
+        self._timestep = float(env.model.opt.timestep)
         self._limit = 0
         self._residual_scale = env._residual_scale
         self._pushes = False
@@ -708,6 +709,28 @@ class BatchStepper:
 
     def unbind(self) -> None:
         self._bound = None
+
+    def _pushes_idle(self, t0: float) -> bool:
+        """Whether ``env._push_schedule(t0)`` would find no push acting at any physics step of
+        this policy step and draw nothing (its 30 µs of Python per step skipped): every push
+        ends before the first step's time or starts after the last's (``Push.active`` is
+        ``time <= t < time + duration``), and the random push in flight ends after the last
+        (``PushGenerator.active`` draws the next one once it has ended). The step times are
+        the schedule's own sums."""
+        env = self.env
+        gen = env._pushes
+        ts = self._timestep
+        last = t0
+        for _ in range(env.frame_skip - 1):
+            last += ts
+        current = gen._random
+        if current is not None and last >= current.time + current.duration:
+            return False
+        for push in gen.schedule:
+            if push.time <= last and t0 < push.time + push.duration:
+                return False
+        return current is None or not (current.time <= last
+                                       and t0 < current.time + current.duration)
 
     def set_limit(self, max_episode_steps: int | None) -> None:
         """The batch's time limit (truncation after that many steps; None: none)."""
@@ -816,8 +839,13 @@ class BatchStepper:
             self._fp[F_RESIDUAL_SCALE] = self._residual_scale = scale
         pushes = env._pushes.enabled
         if pushes:
-            # into the env's own push buffers (the table's push rows)
-            env._push_schedule(float(env.data.time))
+            t0 = float(env.data.time)
+            if self._pushes_idle(t0):
+                # what _push_schedule leaves when no push acts and none is drawn
+                env._push_steps[...] = 0.0
+                env._push_force[...] = 0.0
+            else:  # into the env's own push buffers (the table's push rows)
+                env._push_schedule(t0)
         if pushes != self._pushes:
             ip[I_PUSHES] = self._pushes = pushes
         if env._warnings0 != self._warnings0:

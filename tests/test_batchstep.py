@@ -329,3 +329,28 @@ def test_interp_and_height_are_numpys_and_the_profiles() -> None:
         ref = profile.height_at(float(x))
         assert h == ref or (np.isnan(h) and np.isnan(ref)), x
     env.close()
+
+
+def test_an_idle_push_window_is_what_the_push_schedule_finds() -> None:
+    """Where the stepper skips the push schedule (no push acts in the policy step, none is
+    drawn), the schedule gives zero forces and leaves the generator and the rng as they were."""
+    from bipedenv.envs.btslip_walker import BTSLIPWalkerEnv
+
+    env = BTSLIPWalkerEnv(push_rate=3.0, push_start=0.1, push_duration=0.05,
+                          pushes=[{"time": 0.5, "force": (60.0, 0.0), "duration": 0.013}])
+    stepper = batchstep.BatchStepper(env, batchstep.Layout(2, 4, 6))
+    env.reset(seed=9)
+    seen = {True: 0, False: 0}
+    for _ in range(150):
+        t0 = float(env.data.time)
+        idle = stepper._pushes_idle(t0)
+        seen[idle] += 1
+        state = env.np_random.bit_generator.state
+        current = env._pushes._random
+        forces = env._push_schedule(t0)[1]
+        if idle:
+            assert not forces.any() and not env._push_force.any()
+            assert env.np_random.bit_generator.state == state
+            assert env._pushes._random is current
+        env.step(np.zeros(6))
+    assert seen[True] > 20 and seen[False] > 5
