@@ -666,7 +666,8 @@ def _phase_tables(env: Any) -> tuple[np.ndarray, np.ndarray]:
 
 
 class BatchStepper:
-    """Steps one env of a batch through :func:`_step_env` into the batch's arrays.
+    """Steps one env of a batch through :func:`_step_packed` (:func:`_step_env` on a table
+    of the env's arrays, bound once) into the batch's arrays.
 
     The bound views (MjData arrays, the controller's buffers, the terrain's surface) are
     re-bound when the env's data, controller or terrain profile object changes (a random

@@ -354,3 +354,23 @@ def test_an_idle_push_window_is_what_the_push_schedule_finds() -> None:
             assert env._pushes._random is current
         env.step(np.zeros(6))
     assert seen[True] > 20 and seen[False] > 5
+
+
+def test_the_packed_call_passes_each_slot_where_the_step_takes_it() -> None:
+    """_step_packed rebuilds the table's arrays in _SLOTS order, each with the view of its
+    dtype and dimensions, into _step_env's parameters of the same names."""
+    import inspect
+    import re
+
+    slots = batchstep._SLOTS
+    scalars = {"m", "d", "ip", "fp", "row", "actions", "warn_addr", "warn_stride", "warnings0",
+               "obs", "rewards", "terminated", "truncated", "rec", "elapsed", "done"}
+    params = [p for p in inspect.signature(batchstep._step_env.py_func).parameters
+              if p not in scalars]
+    assert params == [name for name, _, _ in slots]
+    source = inspect.getsource(batchstep._step_packed.py_func)
+    calls = re.findall(r"_([fisn])(\d)\(tab, (\d+)", source)
+    assert [int(k) for _, _, k in calls] == list(range(len(slots)))
+    kinds = {"f": "f8", "i": "i8", "s": "f4", "n": "i4"}
+    for (kind, ndim, _), (name, dtype, slot_ndim) in zip(calls, slots, strict=True):
+        assert (kinds[kind], int(ndim)) == (dtype, slot_ndim), name
