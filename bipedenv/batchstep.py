@@ -100,88 +100,45 @@ def _block_sum(a: np.ndarray, lo: int, n: int) -> float:
 
 
 # Above 128 numpy halves (the first half a multiple of 8) and adds the halves' sums. numba's
-# cache mishandles a recursive function (the cached copy crashes), so the recursion is spelt
-# out level by level, _sum1 .. _sum7: enough for every sum of up to 14,000 values (the
-# largest here is frame_skip x nu <= 1000 x 6 torques; sum_levels checks it).
-SUM_LEVELS = 7
-
-
-def sum_levels(n: int) -> int:
-    """The levels of halving numpy's pairwise sum of ``n`` values takes."""
-    if n <= 128:
-        return 0
-    half = n // 2 - (n // 2) % 8
-    return 1 + max(sum_levels(half), sum_levels(n - half))
-
-
-@njit(cache=True, nogil=True)
-def _sum1(a: np.ndarray, lo: int, n: int) -> float:
-    if n <= 128:
-        return _block_sum(a, lo, n)
-    n2 = n // 2
-    n2 -= n2 % 8
-    return _block_sum(a, lo, n2) + _block_sum(a, lo + n2, n - n2)
-
-
-@njit(cache=True, nogil=True)
-def _sum2(a: np.ndarray, lo: int, n: int) -> float:
-    if n <= 128:
-        return _block_sum(a, lo, n)
-    n2 = n // 2
-    n2 -= n2 % 8
-    return _sum1(a, lo, n2) + _sum1(a, lo + n2, n - n2)
-
-
-@njit(cache=True, nogil=True)
-def _sum3(a: np.ndarray, lo: int, n: int) -> float:
-    if n <= 128:
-        return _block_sum(a, lo, n)
-    n2 = n // 2
-    n2 -= n2 % 8
-    return _sum2(a, lo, n2) + _sum2(a, lo + n2, n - n2)
-
-
-@njit(cache=True, nogil=True)
-def _sum4(a: np.ndarray, lo: int, n: int) -> float:
-    if n <= 128:
-        return _block_sum(a, lo, n)
-    n2 = n // 2
-    n2 -= n2 % 8
-    return _sum3(a, lo, n2) + _sum3(a, lo + n2, n - n2)
-
-
-@njit(cache=True, nogil=True)
-def _sum5(a: np.ndarray, lo: int, n: int) -> float:
-    if n <= 128:
-        return _block_sum(a, lo, n)
-    n2 = n // 2
-    n2 -= n2 % 8
-    return _sum4(a, lo, n2) + _sum4(a, lo + n2, n - n2)
-
-
-@njit(cache=True, nogil=True)
-def _sum6(a: np.ndarray, lo: int, n: int) -> float:
-    if n <= 128:
-        return _block_sum(a, lo, n)
-    n2 = n // 2
-    n2 -= n2 % 8
-    return _sum5(a, lo, n2) + _sum5(a, lo + n2, n - n2)
-
-
-@njit(cache=True, nogil=True)
-def _sum7(a: np.ndarray, lo: int, n: int) -> float:
-    if n <= 128:
-        return _block_sum(a, lo, n)
-    n2 = n // 2
-    n2 -= n2 % 8
-    return _sum6(a, lo, n2) + _sum6(a, lo + n2, n - n2)
+# cache mishandles a recursive function (the cached copy crashes), so the halving walks the
+# same tree with an explicit stack: left half, right half, then their sum, in numpy's order.
+_STACK = 64  # tree depth: enough for 128 * 2**62 values
 
 
 @njit(cache=True, nogil=True)
 def pairwise_sum(a: np.ndarray, lo: int, n: int) -> float:
     """``a[lo:lo + n].sum()`` in numpy's order (its ``add`` loop's ``pairwise_sum``), so a mean
-    is numpy's bit for bit; ``sum_levels(n) <= SUM_LEVELS``."""
-    return _sum7(a, lo, n)
+    is numpy's bit for bit."""
+    if n <= 128:
+        return _block_sum(a, lo, n)
+    los = np.empty(_STACK, np.int64)
+    ns = np.empty(_STACK, np.int64)
+    state = np.empty(_STACK, np.int64)  # 0: left half next, 1: right half next, 2: add them
+    vals = np.empty(_STACK + 1, np.float64)
+    los[0], ns[0], state[0] = lo, n, 0
+    top, nv = 1, 0
+    while top > 0:
+        i = top - 1
+        if ns[i] <= 128:
+            vals[nv] = _block_sum(a, los[i], ns[i])
+            nv += 1
+            top -= 1
+            continue
+        n2 = ns[i] // 2
+        n2 -= n2 % 8
+        if state[i] == 0:
+            state[i] = 1
+            los[top], ns[top], state[top] = los[i], n2, 0
+            top += 1
+        elif state[i] == 1:
+            state[i] = 2
+            los[top], ns[top], state[top] = los[i] + n2, ns[i] - n2, 0
+            top += 1
+        else:
+            nv -= 1
+            vals[nv - 1] = vals[nv - 1] + vals[nv]
+            top -= 1
+    return vals[0]
 
 
 @njit(cache=True, nogil=True)
@@ -645,8 +602,7 @@ def supports(env: Any) -> bool:
                  "_unstable", "_push_schedule", "_phase_one_hot", "normalized_reference"):
         if getattr(cls, name) is not getattr(base.BipedEnv, name):
             return False
-    return (env._step_loop is not None and env.render_mode != "human"
-            and sum_levels(env.frame_skip * env.model.nu) <= SUM_LEVELS)
+    return env._step_loop is not None and env.render_mode != "human"
 
 
 def _phase_tables(env: Any) -> tuple[np.ndarray, np.ndarray]:

@@ -103,49 +103,54 @@ class BipedPhysics:
         return self.data.qvel[self.joint_dof].copy()
 
     # --- contacts ----------------------------------------------------------------------------
-    def _terrain_contacts(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Terrain contacts of the last collision pass: contact index, robot geom, sign (+1 when
-        the terrain is geom1). Vectorised over MuJoCo's contact arrays: one pass, no per-contact
-        Python objects."""
-        geom = self.data.contact.geom  # (ncon, 2)
-        t = self.terrain_geom
-        first = geom[:, 0] == t
-        idx = np.flatnonzero(first | (geom[:, 1] == t))
-        robot = np.where(first[idx], geom[idx, 1], geom[idx, 0])
-        sign = np.where(first[idx], 1.0, -1.0)
-        return idx, robot, sign
-
     def foot_forces(self) -> np.ndarray:
         """Ground reaction force (x, z) on each foot contact geom, shape (n_foot_geoms, 2)."""
         return self.scan_contacts().foot_forces
 
-    def _foot_forces(self, idx: np.ndarray, slots: np.ndarray, sign: np.ndarray) -> np.ndarray:
-        out = np.zeros((self.foot_geom_ids.size, 2))
-        if idx.size == 0:
-            return out
+    def _foot_forces(self) -> np.ndarray:
+        """The GRF (x, z) on each foot contact geom from the last constraint solve, shape
+        (n_foot_geoms, 2). A scalar loop over the handful of contacts a walk has: numpy's
+        per-call overhead on such tiny arrays cost ten times the arithmetic (the benchmark's
+        recorder reads this every 1 ms step)."""
+        out = [[0.0, 0.0] for _ in range(self.foot_geom_ids.size)]
         contact = self.data.contact
-        adr = contact.efc_address[idx]
-        active = adr >= 0  # a contact outside the constraint set (efc_address -1) carries none
-        idx, slots, sign, adr = idx[active], slots[active], sign[active], adr[active]
-        if idx.size == 0:
-            return out
-        if self._pyramidal and np.all(contact.dim[idx] == 3):
-            # mj_contactForce's pyramid decoding, vectorised: the normal force is the sum of the
-            # four edge forces, each tangential one the difference of a pair times its friction.
-            edges = self.data.efc_force[adr[:, None] + np.arange(4)]
-            mu = contact.friction[idx, :2]
-            local = np.column_stack([edges.sum(axis=1), (edges[:, 0] - edges[:, 1]) * mu[:, 0],
-                                     (edges[:, 2] - edges[:, 3]) * mu[:, 1]])
-        else:
-            local = np.empty((idx.size, 3))
-            for k, i in enumerate(idx):
-                mujoco.mj_contactForce(self.model, self.data, int(i), self._force6)
-                local[k] = self._force6[:3]
-        # Contact frame rows: normal (geom1 -> geom2), tangent1, tangent2; the force acts on
-        # geom2 along +normal, so it is the GRF on the robot geom when the terrain is geom1.
-        world = np.einsum("nij,ni->nj", contact.frame[idx].reshape(-1, 3, 3), local)
-        np.add.at(out, slots, sign[:, None] * world[:, [0, 2]])
-        return out
+        geoms = contact.geom.tolist()
+        t, slot_of = self.terrain_geom, self._foot_slot_list
+        adrs = contact.efc_address.tolist()
+        feet = []  # (contact index, foot slot, sign: +1 when the terrain is geom1, efc address)
+        for i, (g1, g2) in enumerate(geoms):
+            if g1 == t:
+                g, sign = g2, 1.0
+            elif g2 == t:
+                g, sign = g1, -1.0
+            else:
+                continue
+            # a contact outside the constraint set (efc_address -1) carries no force
+            if slot_of[g] >= 0 and adrs[i] >= 0:
+                feet.append((i, slot_of[g], sign, adrs[i]))
+        if not feet:
+            return np.array(out)
+        dims = contact.dim.tolist()
+        pyramid = self._pyramidal and all(dims[i] == 3 for i, _, _, _ in feet)
+        efc = self.data.efc_force
+        for i, k, sign, adr in feet:
+            if pyramid:
+                # mj_contactForce's pyramid decoding: the normal force is the sum of the four
+                # edge forces, each tangential one the difference of a pair times its friction
+                e0, e1, e2, e3 = efc[adr: adr + 4].tolist()
+                mu0, mu1 = contact.friction[i, :2].tolist()
+                n_, t1, t2 = ((e0 + e1) + e2) + e3, (e0 - e1) * mu0, (e2 - e3) * mu1
+            else:
+                mujoco.mj_contactForce(self.model, self.data, i, self._force6)
+                n_, t1, t2 = self._force6[:3].tolist()
+            # Contact frame rows: normal (geom1 -> geom2), tangent1, tangent2; the force acts
+            # on geom2 along +normal, so it is the GRF on the robot geom when the terrain is
+            # geom1. World x and z: the frame's columns 0 and 2.
+            f = contact.frame[i].tolist()
+            row = out[k]
+            row[0] += sign * ((f[0] * n_ + f[3] * t1) + f[6] * t2)
+            row[1] += sign * ((f[2] * n_ + f[5] * t1) + f[8] * t2)
+        return np.array(out)
 
     def scan_contacts(self, forces: bool = True) -> ContactScan:
         """Flags, forces and the first non-foot geom touching the terrain, from the contacts of
@@ -154,10 +159,7 @@ class BipedPhysics:
         flags = self._scan_flags()
         if not forces:
             return flags
-        idx, robot, sign = self._terrain_contacts()
-        slots = self._foot_slot[robot]
-        foot = slots >= 0
-        return replace(flags, foot_forces=self._foot_forces(idx[foot], slots[foot], sign[foot]))
+        return replace(flags, foot_forces=self._foot_forces())
 
     def _scan_flags(self) -> ContactScan:
         """``scan_contacts(forces=False)`` as a scalar loop: with the handful of contacts a

@@ -302,11 +302,13 @@ def test_the_envs_python_state_is_synced_before_anyone_reads_it() -> None:
 
 def test_pairwise_sum_is_numpys_add_reduce() -> None:
     rng = np.random.default_rng(0)
-    sizes = [*range(1, 300), 480, 600, 1000, 1023, 1029, 2000, 4097, 6000]
+    # up to 1 << 17 values: 10 levels of halving, past any frame_skip x nu an env can have
+    sizes = [*range(1, 300), 480, 600, 1000, 1023, 1029, 2000, 4097, 6000, 50_001, 1 << 17]
     for n in sizes:
         a = np.square(rng.normal(size=n) * 10.0 ** rng.integers(-6, 6, size=n))
         assert batchstep.pairwise_sum(a, 0, n) == np.add.reduce(a, axis=None), n
-        assert batchstep.sum_levels(n) <= batchstep.SUM_LEVELS
+        # an offset window sums as its own slice does
+        assert batchstep.pairwise_sum(a, 3, n - 3) == np.add.reduce(a[3:], axis=None), n
     a = np.square(rng.normal(size=(10, 6)))
     assert batchstep.pairwise_sum(a.reshape(-1), 0, 60) == np.add.reduce(a, axis=None)
     assert batchstep.pairwise_sum(np.zeros(3), 1, 0) == 0.0

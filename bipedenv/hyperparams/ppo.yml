@@ -70,7 +70,7 @@ BTSLIPWalkerRough-v0:
     reference_in_loop: true
     terrain_scan_points: 8
 # Push recovery (docs/envs.md): rough ground, so the terrain heights ahead are observed too.
-BTSLIPWalkerPush-v0: &push
+BTSLIPWalker5LinkPush-v0:
   <<: *default
   env_kwargs:
     action_mode: residual
@@ -78,4 +78,15 @@ BTSLIPWalkerPush-v0: &push
     residual_cost_weight: 0.1
     reference_in_loop: true
     terrain_scan_points: 8
-BTSLIPWalker5LinkPush-v0: *push
+# The 7-link needs more authority (0.5 of each torque limit per unit action) and a bounded
+# speed-tracking forward reward at the reference's 0.8 m/s: paid per m/s, the policy sped up and
+# fell more (docs/results.md section 4).
+BTSLIPWalkerPush-v0:
+  <<: *default
+  env_kwargs:
+    action_mode: residual
+    residual_scale: 0.5
+    residual_cost_weight: 0.1
+    reference_in_loop: true
+    terrain_scan_points: 8
+    target_speed: 0.8
