@@ -677,6 +677,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         # The subcommand's name leads the one line, as for argparse's own errors.
         prog = f"{parser.prog} {args.command}"
         parser.exit(2, f"{prog}: error: {one_line(str(err))} (see {prog} --help)\n")
+    except BrokenPipeError:
+        # The reader went away (`bipedenv pretrained --json | head`): exit quietly as other
+        # Unix tools do; stdout goes to devnull so the interpreter's final flush cannot raise.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 141  # 128 + SIGPIPE, the shell's code for a process a closed pipe ended
 
 
 if __name__ == "__main__":

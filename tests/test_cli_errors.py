@@ -203,3 +203,18 @@ def test_good_input_reaches_the_work(no_work: None, tmp_path: Path) -> None:
     with pytest.raises(WorkStarted):
         main(["bench", "--quick", "--workers", "1", "--out", str(tmp_path / "bench")])
     assert (tmp_path / "bench").is_dir() and not any((tmp_path / "bench").iterdir())
+
+
+def test_a_closed_output_pipe_ends_the_command_quietly() -> None:
+    """`bipedenv pretrained --json | head -1`: the reader is gone before the command writes;
+    it exits with 128 + SIGPIPE and no traceback, as Unix tools do."""
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen([sys.executable, "-m", "bipedenv.cli", "pretrained", "--json"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    assert proc.stdout is not None and proc.stderr is not None
+    proc.stdout.close()  # nobody reads: the command's write meets a closed pipe
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=120) == 141, err
+    assert "Traceback" not in err and "BrokenPipeError" not in err, err
