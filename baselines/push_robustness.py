@@ -502,8 +502,8 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--env-id", required=True, choices=PUSH_TASKS)
     p.add_argument("--policies", nargs="+", default=[REFERENCE],
-                   help="'reference' and/or model .zip paths; the first is the baseline of "
-                        "the ratios (default: reference only)")
+                   help="'reference', model .zip paths and/or pretrained:NAME; the first is "
+                        "the baseline of the ratios (default: reference only)")
     p.add_argument("--labels", nargs="+", help="one label per policy (default: reference / "
                    "residual, or the run folder names)")
     p.add_argument("--phases", type=int, help=f"number of gait phases k/N (default "
@@ -543,8 +543,10 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     if args.batch < 1:
         p.error(f"--batch must be >= 1, got {args.batch}")
     for spec in args.policies:
-        if spec != REFERENCE and not (spec.endswith(".zip") and Path(spec).is_file()):
-            p.error(f"policy {spec!r} is neither 'reference' nor an existing model .zip")
+        try:
+            policy_env_kwargs(spec)  # 'reference', a model .zip or a shipped pretrained:NAME
+        except ValueError as err:
+            p.error(f"policy {spec!r}: {err}")
     try:
         args.label_list = _labels(args.policies, args.labels)
     except ValueError as err:

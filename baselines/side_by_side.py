@@ -199,7 +199,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--env-id", required=True, choices=PUSH_TASKS)
-    p.add_argument("--policy", required=True, help="the trained model .zip")
+    p.add_argument("--policy", required=True,
+                   help="the trained model: a .zip or pretrained:NAME (bipedenv pretrained)")
     p.add_argument("--label", default="residual", help="the policy's label in the video")
     p.add_argument("--seed", type=int, default=2_000_000, help="first seed to try")
     p.add_argument("--tries", type=int, default=100, help="seeds to try at most")
@@ -215,8 +216,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--height", type=int, default=300)
     p.add_argument("--out", type=Path, help="default docs/videos/push_recovery_<robot>.mp4")
     args = p.parse_args(argv)
-    if not (args.policy.endswith(".zip") and Path(args.policy).is_file()):
-        p.error(f"--policy {args.policy!r} is not an existing model .zip")
+    if args.policy == REFERENCE:
+        p.error("--policy must be a trained model (a .zip or pretrained:NAME): the reference "
+                "is the left side already")
+    try:
+        policy_env_kwargs(args.policy)  # a model .zip or a shipped pretrained:NAME
+    except ValueError as err:
+        p.error(f"--policy: {err}")
     if (args.push_time is None) != (args.impulse is None):
         p.error("--push-time and --impulse go together")
     if args.from_eval and args.push_time is not None:

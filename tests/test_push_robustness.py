@@ -231,7 +231,8 @@ def test_quick_grid_reference_only(tmp_path: Path, capsys: pytest.CaptureFixture
 
 def test_cli_errors(capsys: pytest.CaptureFixture) -> None:
     for argv, msg in [
-        (["--env-id", ENV5, "--policies", "nope.zip"], "neither 'reference'"),
+        (["--env-id", ENV5, "--policies", "nope.zip"], "no model file at nope.zip"),
+        (["--env-id", ENV5, "--policies", "pretrained:nope"], "unknown pretrained model"),
         (["--env-id", ENV5, "--phases", "0"], "--phases must be"),
         (["--env-id", ENV5, "--impulses", "5", "5"], "distinct"),
         (["--env-id", ENV5, "--labels", "a", "b"], "one label per policy"),
@@ -239,5 +240,20 @@ def test_cli_errors(capsys: pytest.CaptureFixture) -> None:
     ]:
         with pytest.raises(SystemExit) as err:
             pr.parse_args(argv)
+        assert err.value.code == 2
+        assert msg in capsys.readouterr().err
+
+
+def test_the_scripts_take_a_shipped_model_by_name(capsys: pytest.CaptureFixture) -> None:
+    args = pr.parse_args(["--env-id", ENV5, "--policies", "reference",
+                          "pretrained:push5-command-ppo"])
+    assert args.policies == ["reference", "pretrained:push5-command-ppo"]
+    for argv, msg in [
+        (["--env-id", ENV5, "--policy", "reference"], "must be a trained model"),
+        (["--env-id", ENV5, "--policy", "pretrained:nope"], "unknown pretrained model"),
+        (["--env-id", ENV5, "--policy", "nope.zip"], "no model file at nope.zip"),
+    ]:
+        with pytest.raises(SystemExit) as err:
+            sbs.main(argv)
         assert err.value.code == 2
         assert msg in capsys.readouterr().err
