@@ -109,6 +109,21 @@ def _vector_probe(venv: Any, action: Callable[[], np.ndarray], n: int) -> Callab
     return step
 
 
+def _physics_probe(venv: Any, action: Callable[[], np.ndarray]) -> Callable[[], int]:
+    """Physics steps of a batched torque env: ``frame_skip`` per sub-env that stepped. A
+    sub-env that ended on the previous step only resets on this one (NEXT_STEP autoreset),
+    with no physics, so it does not count (the raw replay rows replay no resets either)."""
+    fs = venv.envs[0].frame_skip
+
+    def step() -> int:
+        done = 0
+        for _ in range(5):
+            done += int(venv.num_envs - np.count_nonzero(venv._done))
+            venv.step(action())
+        return done * fs
+    return step
+
+
 def _record(venv: Any, steps: int = 200) -> tuple[np.ndarray, np.ndarray]:
     """The batched torque env's physics: each sub-env's state before each policy step and its
     held torque, over ``steps`` batch steps (sub-envs that end reset as they would)."""
@@ -343,16 +358,15 @@ def _robot_rows(robot: str, seconds: float, rounds: int, ppo: bool) -> dict[str,
     closers.append(torque)
     states, ctrls = _record(torque)
     torque.reset(seed=0)
-    fs = torque.envs[0].frame_skip
-    step_torque = _vector_probe(torque, _torque_actions(torque.action_space.shape), N_ENVS)
-    probes["batched torque x2 threads"] = lambda: step_torque() * fs  # physics steps
+    probes["batched torque x2 threads"] = _physics_probe(
+        torque, _torque_actions(torque.action_space.shape))
     torque_old = BipedVectorEnv(num_envs=N_ENVS, num_threads=THREADS, robot=robot,
                                 action_mode="torque", max_episode_steps=1000,
                                 compiled_step=False)
     torque_old.reset(seed=0)
     closers.append(torque_old)
-    step_old = _vector_probe(torque_old, _torque_actions(torque.action_space.shape), N_ENVS)
-    probes["batched torque x2 threads, per-env step"] = lambda: step_old() * fs
+    probes["batched torque x2 threads, per-env step"] = _physics_probe(
+        torque_old, _torque_actions(torque.action_space.shape))
     model = torque.envs[0].model
     probes["raw mj_step replay x2 threads"] = _raw_threads(model, states, ctrls, THREADS)
     probes["raw mj_step replay x1 thread"] = _raw_threads(model, states, ctrls, 1)

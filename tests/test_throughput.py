@@ -10,6 +10,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from bipedenv import throughput
@@ -125,3 +126,33 @@ def test_batched_table_has_every_row_and_target() -> None:
     names = {t["row"] for t in found["targets"]}
     assert names == {n for n, _, _ in BATCHED_TARGETS if not n.startswith("PPO")}
     assert "| five_link | batched residual / single env |" in table_batched(found)
+
+
+def test_batched_torque_probe_counts_only_physics_steps() -> None:
+    """A sub-env whose episode ended resets on the next batch step without any physics (the
+    NEXT_STEP autoreset), so the torque probe must not count frame_skip steps for it."""
+    from bipedenv.batched_throughput import _physics_probe
+    from bipedenv.vector import BipedVectorEnv
+
+    push = np.ones((3, 4), dtype=np.float32)  # full torque: the 5-link falls within steps
+    counts = []
+    for probe_it in (False, True):
+        venv = BipedVectorEnv(num_envs=3, num_threads=1, robot="five_link",
+                              action_mode="torque")
+        try:
+            venv.reset(seed=0)
+            while not venv._done.any():
+                venv.step(push)
+            if probe_it:
+                counts.append(_physics_probe(venv, lambda: push)())
+                continue
+            stepped = 0
+            for _ in range(5):
+                stepped += int(np.count_nonzero(~venv._done))
+                venv.step(push)
+            counts.append(stepped * venv.envs[0].frame_skip)
+            full = 5 * venv.num_envs * venv.envs[0].frame_skip
+        finally:
+            venv.close()
+    assert counts[1] == counts[0]
+    assert counts[0] < full  # a reset step was left out
