@@ -375,9 +375,13 @@ class BipedVectorEnv(VectorEnv):
         one array per key when every env has the same keys and no final observation (almost
         every step), env by env otherwise."""
         no_final = all(f is None for f in self._final)
-        if no_final and all(info is None for info in self._infos):
-            return batchstep.batched_info(self._steppers,  # type: ignore[arg-type]
-                                          self._rec, self._warnings)
+        if no_final and all(st is not None for st in self._steppers):
+            if all(info is None for info in self._infos):
+                return batchstep.batched_info(self._steppers,  # type: ignore[arg-type]
+                                              self._rec, self._warnings)
+            infos = self._patched_batch_info()
+            if infos is not None:
+                return infos
         per_env = self._info_list()
         keys = per_env[0].keys()
         if not no_final or any(i.keys() != keys for i in per_env):
@@ -406,6 +410,33 @@ class BipedVectorEnv(VectorEnv):
             infos[key] = array
             infos["_" + key] = np.ones(n, dtype=np.bool_)
         return infos
+
+    def _patched_batch_info(self) -> dict[str, Any] | None:
+        """The batched info of a step in which some envs hold an info dict (a NEXT_STEP
+        reset's, or one already built from its record) and the rest only their record rows:
+        the record-row arrays with those envs' rows overwritten from their dicts, a key a
+        dict lacks (a reset has no reward terms) zero and masked off, as ``_add_info`` leaves
+        it. Only where each dict's keys are the record keys' leading run in order (then
+        ``_add_info`` builds the same keys in the same order and dtypes); None otherwise.
+        Without it, a step with any reset went env by env through ``_add_info`` — about a
+        third of the torque probe's GIL-holding time (a fall every ~25 steps in each of 8
+        envs)."""
+        dicts = [(i, info) for i, info in enumerate(self._infos) if info is not None]
+        if len(dicts) == self.num_envs:  # no record row: its keys would be the dicts' only
+            return None
+        out = batchstep.batched_info(self._steppers,  # type: ignore[arg-type]
+                                     self._rec, self._warnings)
+        keys = list(out)[::2]  # key, "_" + key, ...
+        for i, info in dicts:
+            names = list(info)
+            if names != keys[:len(names)]:
+                return None
+            for key in names:
+                out[key][i] = info[key]
+            for key in keys[len(names):]:
+                out[key][i] = 0
+                out["_" + key][i] = False
+        return out
 
     def render(self) -> tuple[Any, ...] | None:
         """Sub-env 0's frame, as a one-element tuple (None without a render mode)."""

@@ -376,3 +376,37 @@ def test_the_packed_call_passes_each_slot_where_the_step_takes_it() -> None:
     kinds = {"f": "f8", "i": "i8", "s": "f4", "n": "i4"}
     for (kind, ndim, _), (name, dtype, slot_ndim) in zip(calls, slots, strict=True):
         assert (kinds[kind], int(ndim)) == (dtype, slot_ndim), name
+
+
+def _add_info_env_by_env(venv: BipedVectorEnv) -> dict[str, Any]:
+    """Gymnasium's own batched info of the last step: ``_add_info`` env by env."""
+    infos: dict[str, Any] = {}
+    for i, info in enumerate(venv._info_list()):
+        infos = venv._add_info(infos, info, i)
+    return infos
+
+
+@pytest.mark.parametrize("kwargs", [{"robot": "five_link", "action_mode": "torque"},
+                                    {"action_mode": "torque", "reference_in_loop": True}])
+def test_steps_with_resets_give_add_infos_batched_info(kwargs: dict[str, Any]) -> None:
+    """A step in which some envs reset (NEXT_STEP) and the rest step: the info, built from the
+    record rows with the resetting envs' rows patched in, is the one ``_add_info`` builds env
+    by env — the same keys in the same order, masks, dtypes and every value."""
+    venv = BipedVectorEnv(num_envs=4, num_threads=2, max_episode_steps=LIMIT, **kwargs)
+    venv.reset(seed=3)
+    mixed = 0
+    for act in _actions(venv, 4, 150, 0.8):
+        resetting = venv._done.copy()
+        _, _, _, _, info = venv.step(act)
+        if not resetting.any() or resetting.all():
+            continue
+        mixed += 1
+        expected = _add_info_env_by_env(venv)
+        assert list(info) == list(expected)
+        for key, value in expected.items():
+            assert info[key].dtype == value.dtype, key
+            assert info[key].shape == value.shape, key
+            for i in range(venv.num_envs):
+                assert_same_value(info[key][i], value[i], f"{key}[{i}]")
+    assert mixed >= 3
+    venv.close()
