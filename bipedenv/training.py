@@ -37,7 +37,7 @@ import os
 import pickle
 import re
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -457,7 +457,7 @@ _EVAL_COLUMNS = ["timesteps", "success_rate", "distance_mean", "speed_mean", "re
 
 def _callbacks(out: Path, eval_kwargs: dict[str, Any], eval_freq: int, eval_episodes: int,
                checkpoint_freq: int, n_envs: int, total: int, progress: bool,
-               timing: dict[str, float]) -> list[Any]:
+               timing: dict[str, float], on_checkpoint: Callable[[int], None]) -> list[Any]:
     from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
 
     class Checkpoint(CheckpointCallback):
@@ -466,6 +466,7 @@ def _callbacks(out: Path, eval_kwargs: dict[str, Any], eval_freq: int, eval_epis
             if self.n_calls % self.save_freq == 0:
                 keep = _checkpoint_files(out, int(self.num_timesteps))["replay_buffer"]
                 _prune_replay_buffers(out, keep)
+                on_checkpoint(int(self.num_timesteps))
             return result
 
     class MetricsEval(BaseCallback):
@@ -678,6 +679,12 @@ def _run(run: dict[str, Any], out: Path, progress: bool, checkpoint: Path | None
     if checkpoint is not None:
         match = _CHECKPOINT.search(checkpoint.name)
         start_steps = int(match.group(1)) if match else 0
+    # A process killed mid-segment (a session's end, SIGKILL) never reached _finish: its
+    # segment up to the checkpoint resumed from is in run.json, written at each checkpoint;
+    # the steps after that checkpoint are trained again, so their time is not counted.
+    killed = run.pop("open_segment", None)
+    if killed is not None and checkpoint is not None and killed["to"] == start_steps:
+        run["segments"].append({**killed, "interrupted": True})
     (out / "monitor").mkdir(exist_ok=True)
     venv = make_vec_env(run["env_id"], n, train_seed, run["env_kwargs"], max_steps,
                         run["vec_env"], str(out / "monitor" / f"train_from_{start_steps}"),
@@ -708,9 +715,17 @@ def _run(run: dict[str, Any], out: Path, progress: bool, checkpoint: Path | None
         eval_kwargs = {"env_id": run["env_id"], "env_kwargs": run["env_kwargs"],
                        "max_episode_steps": run["eval_max_steps"]}
         timing = {"eval_time_s": 0.0}
+
+        def on_checkpoint(steps: int) -> None:
+            run["open_segment"] = {"from": done, "to": steps,
+                                   "wall_time_s": time.perf_counter() - start,
+                                   "eval_time_s": timing["eval_time_s"]}
+            _write_run(out, run)
+
         callbacks = [*callbacks_of(params),
                      *_callbacks(out, eval_kwargs, run["eval_freq"], run["eval_episodes"],
-                                 run["checkpoint_freq"], n, total, progress, timing)]
+                                 run["checkpoint_freq"], n, total, progress, timing,
+                                 on_checkpoint)]
         done = int(model.num_timesteps)
         run["status"] = "running"
         _write_run(out, run)
@@ -745,6 +760,7 @@ def _finish(run: dict[str, Any], out: Path, model: Any, status: str, start_steps
     import stable_baselines3
 
     steps = int(model.num_timesteps)
+    run.pop("open_segment", None)
     run["segments"].append({"from": start_steps, "to": steps, "wall_time_s": wall,
                             "eval_time_s": eval_time})
     run["wall_time_s"] = sum(s["wall_time_s"] for s in run["segments"])

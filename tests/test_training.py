@@ -296,3 +296,37 @@ def test_rl_zoo_trains_from_the_packaged_yml(tmp_path) -> None:
                           env={**__import__("os").environ, "OMP_NUM_THREADS": "1"})
     assert done.returncode == 0, done.stderr[-2000:]
     assert list(tmp_path.glob("ppo/BTSLIPWalker-v0_*/BTSLIPWalker-v0.zip"))
+
+
+def test_a_killed_segment_keeps_its_time_up_to_its_last_checkpoint(tmp_path, monkeypatch
+                                                                   ) -> None:
+    """A training process killed without cleaning up (a session's end: no finally runs) left
+    no segment in run.json, so its wall time vanished from the run's steps/s. Its time up to
+    each checkpoint is written there now, and a resume from that checkpoint keeps it."""
+    from bipedenv import training
+
+    out = tmp_path / "run"
+    kwargs = {"overrides": TINY, "eval_freq": 0, "checkpoint_freq": 128, "progress": False}
+
+    class Killed(BaseException):
+        pass
+
+    def die(*args, **kwargs) -> None:  # the process ends before _finish writes anything
+        raise Killed
+
+    monkeypatch.setattr(training, "_finish", die)
+    monkeypatch.setattr(training, "_save_checkpoint", lambda *a, **k: None)
+    with pytest.raises(Killed):
+        train("ppo", FLAT, timesteps=384, seed=3, out=out, n_envs=1, **kwargs)
+    monkeypatch.undo()
+    left = json.loads((out / "run.json").read_text())
+    assert left["segments"] == []
+    killed = left["open_segment"]
+    assert (killed["from"], killed["to"]) == (0, 384) and killed["wall_time_s"] > 0
+    # the newest checkpoint is the one the killed process saved last: resume from it
+    run = training.resume(out, timesteps=512, progress=False)
+    assert "open_segment" not in run
+    first, second = run["segments"]
+    assert first == {**killed, "interrupted": True}
+    assert (second["from"], second["to"]) == (384, 512)
+    assert run["wall_time_s"] == pytest.approx(first["wall_time_s"] + second["wall_time_s"])
