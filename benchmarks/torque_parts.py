@@ -1,0 +1,147 @@
+"""Where the batched torque step's time goes (issue 11's torque row), printed as a table.
+
+    python benchmarks/torque_parts.py [--steps 2000] [--robots seven_link five_link]
+
+Per robot, with ``bench-speed --batched``'s torque probe (N = 8 envs, small random torques, so
+the robots fall every few dozen policy steps):
+
+- the reset share: the fraction of sub-env steps that are a NEXT_STEP reset (no physics), and
+  the mean episode length in policy steps;
+- the 1-thread batch step by part, in this thread's CPU time (other load on the machine drops
+  out): the compiled kernel call, the resets, the batched info, the rest;
+- the compiled torque step against ``mj_step(nstep=frame_skip)`` from the same start states,
+  1 thread: the cost of what the kernel adds per policy step (info read-outs, contact scan,
+  observation, reward, fall check).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections.abc import Callable
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from bipedenv.batched_throughput import N_ENVS, _torque_actions
+from bipedenv.models import ROBOTS
+from bipedenv.vector import BipedVectorEnv
+
+_clock = time.thread_time
+_STATE = mujoco.mjtState.mjSTATE_INTEGRATION
+
+
+def _timed(acc: dict[str, float], key: str, fn: Callable[..., Any]) -> Callable[..., Any]:
+    def wrapped(*args: Any, **kwargs: Any) -> Any:
+        start = _clock()
+        out = fn(*args, **kwargs)
+        acc[key] += _clock() - start
+        return out
+    return wrapped
+
+
+def reset_share(robot: str, steps: int) -> tuple[float, float]:
+    """(share of sub-env steps that only reset, mean episode length in policy steps)."""
+    venv = BipedVectorEnv(num_envs=N_ENVS, num_threads=1, robot=robot, action_mode="torque",
+                          max_episode_steps=1000)
+    try:
+        venv.reset(seed=0)
+        act = _torque_actions(venv.action_space.shape)
+        stepped = 0
+        for _ in range(steps):
+            stepped += int(np.count_nonzero(~venv._done))
+            venv.step(act())
+        total = steps * N_ENVS
+        return 1.0 - stepped / total, stepped / max(total - stepped, 1)
+    finally:
+        venv.close()
+
+
+def step_parts(robot: str, steps: int) -> dict[str, float]:
+    """Shares of a 1-thread batch step's CPU time: kernel call, resets, info, the rest."""
+    venv = BipedVectorEnv(num_envs=N_ENVS, num_threads=1, robot=robot, action_mode="torque",
+                          max_episode_steps=1000)
+    try:
+        venv.reset(seed=0)
+        act = _torque_actions(venv.action_space.shape)
+        acc = {"kernel call": 0.0, "resets": 0.0, "batched info": 0.0}
+        for env in venv.envs:
+            env.reset = _timed(acc, "resets", env.reset)  # type: ignore[method-assign]
+        venv._batch_infos = _timed(acc, "batched info",  # type: ignore[method-assign]
+                                   venv._batch_infos)
+        for stepper in venv._steppers:
+            assert stepper is not None
+            stepper.step = _timed(acc, "kernel call", stepper.step)  # type: ignore[method-assign]
+        for _ in range(200):  # warm up (compilation, caches)
+            venv.step(act())
+        for key in acc:
+            acc[key] = 0.0
+        start = _clock()
+        for _ in range(steps):
+            venv.step(act())
+        total = _clock() - start
+        shares = {key: value / total for key, value in acc.items()}
+        shares["the rest"] = 1.0 - sum(shares.values())
+        return shares
+    finally:
+        venv.close()
+
+
+def kernel_over_raw(robot: str, repeats: int = 300) -> tuple[float, float, float]:
+    """(kernel time / raw time, µs per policy step of each): 5 policy steps from the start
+    state, ``repeats`` times, interleaved."""
+    venv = BipedVectorEnv(num_envs=1, num_threads=1, robot=robot, action_mode="torque",
+                          max_episode_steps=100_000)
+    try:
+        venv.reset(seed=0)
+        env, stepper = venv.envs[0], venv._steppers[0]
+        assert stepper is not None
+        model, data = env.model, env.data
+        start_state = np.empty(mujoco.mj_stateSize(model, _STATE))
+        mujoco.mj_getState(model, data, start_state, _STATE)
+        act = np.zeros((1, model.nu))
+        kernel = raw = 0.0
+        for _ in range(repeats):
+            mujoco.mj_setState(model, data, start_state, _STATE)
+            venv._done[:] = False
+            venv._elapsed[:] = 0
+            t = _clock()
+            for _ in range(5):
+                stepper.step(0, act, venv._obs, venv._rewards, venv._terminated,
+                             venv._truncated, venv._rec, venv._elapsed, venv._done)
+            kernel += _clock() - t
+            mujoco.mj_setState(model, data, start_state, _STATE)
+            t = _clock()
+            for _ in range(5):
+                mujoco.mj_step(model, data, nstep=env.frame_skip)
+            raw += _clock() - t
+        n = 5 * repeats
+        return kernel / raw, kernel / n * 1e6, raw / n * 1e6
+    finally:
+        venv.close()
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--steps", type=int, default=2000, help="batch steps per probe")
+    parser.add_argument("--robots", nargs="+", default=list(ROBOTS), choices=list(ROBOTS))
+    args = parser.parse_args(argv)
+    if args.steps < 1:
+        parser.error(f"--steps must be >= 1, got {args.steps}")
+    print(f"torque mode, N = {N_ENVS} envs, 1 thread, {args.steps} batch steps; "
+          "shares of this thread's CPU time\n")
+    print("| robot | reset steps | episode (policy steps) | kernel call | resets | batched info "
+          "| the rest | kernel / raw mj_step | kernel µs | raw µs |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    for robot in args.robots:
+        share, length = reset_share(robot, args.steps)
+        parts = step_parts(robot, args.steps)
+        ratio, k_us, r_us = kernel_over_raw(robot)
+        print(f"| {robot} | {share:.1%} | {length:.1f} | {parts['kernel call']:.1%} | "
+              f"{parts['resets']:.1%} | {parts['batched info']:.1%} | {parts['the rest']:.1%} "
+              f"| {ratio:.2f} | {k_us:.0f} | {r_us:.0f} |")
+
+
+if __name__ == "__main__":
+    main()
