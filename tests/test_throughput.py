@@ -156,3 +156,26 @@ def test_batched_torque_probe_counts_only_physics_steps() -> None:
             venv.close()
     assert counts[1] == counts[0]
     assert counts[0] < full  # a reset step was left out
+
+
+def test_torque_parts_table(capsys) -> None:
+    """benchmarks/torque_parts.py, tiny budget: one row per robot, shares that add up."""
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "torque_parts.py"
+    spec = importlib.util.spec_from_file_location("torque_parts", path)
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    share, length = mod.reset_share("five_link", 60)
+    assert 0.0 < share < 1.0 and length > 1.0  # the probe's torques do end episodes
+    parts = mod.step_parts("five_link", 20)
+    assert sum(parts.values()) == pytest.approx(1.0)
+    assert all(v > 0 for k, v in parts.items() if k != "the rest")
+    ratio, kernel_us, raw_us = mod.kernel_over_raw("five_link", repeats=3)
+    assert ratio == pytest.approx(kernel_us / raw_us)
+    mod.main(["--steps", "30", "--robots", "five_link"])
+    rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| five")]
+    assert len(rows) == 1 and rows[0].count("|") == 11
+    with pytest.raises(SystemExit):
+        mod.main(["--steps", "0"])
