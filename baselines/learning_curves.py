@@ -129,10 +129,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--window", type=int, default=WINDOW,
                         help=f"training episodes per average (default {WINDOW})")
     parser.add_argument("--out", type=Path, required=True, help="figure path (.png)")
+    parser.add_argument("--labels", nargs="+", default=None,
+                        help="one legend label per run (default: algo, mode and seed from "
+                             "run.json, which repeat when runs differ in another setting)")
     args = parser.parse_args(argv)
     if args.window < 1:
         parser.error(f"--window must be >= 1, got {args.window}")
+    if args.labels is not None and len(args.labels) != len(args.runs):
+        parser.error(f"--labels gives {len(args.labels)} labels for {len(args.runs)} runs")
     curves = [read_run(r, args.window) for r in args.runs]
+    for curve, label in zip(curves, args.labels or [], strict=False):
+        curve.label = label
     references = dict(read_reference(p) for p in args.reference)
     plot(curves, references, args.out)
     for c in curves:

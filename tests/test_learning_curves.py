@@ -64,3 +64,12 @@ def test_bad_inputs_are_named(tmp_path: Path) -> None:
         lc.read_run(tmp_path)
     with pytest.raises(SystemExit):
         lc.main([str(_run(tmp_path)), "--window", "0", "--out", str(tmp_path / "x.png")])
+
+
+def test_labels_name_each_run(tmp_path: Path, capsys) -> None:
+    run = _run(tmp_path)
+    out = tmp_path / "fig.png"
+    assert lc.main([str(run), "--labels", "lin lr s3", "--window", "2", "--out", str(out)]) == 0
+    assert "lin lr s3: 390 steps" in capsys.readouterr().out
+    with pytest.raises(SystemExit):  # one label per run
+        lc.main([str(run), "--labels", "a", "b", "--out", str(out)])
