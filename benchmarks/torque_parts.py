@@ -18,13 +18,14 @@ from __future__ import annotations
 
 import argparse
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from typing import Any
 
 import mujoco
 import numpy as np
 
-from bipedenv.batched_throughput import N_ENVS, _torque_actions
+from bipedenv.batched_throughput import N_ENVS, _physics_probe, _torque_actions
 from bipedenv.models import ROBOTS
 from bipedenv.vector import BipedVectorEnv
 
@@ -41,29 +42,33 @@ def _timed(acc: dict[str, float], key: str, fn: Callable[..., Any]) -> Callable[
     return wrapped
 
 
-def reset_share(robot: str, steps: int) -> tuple[float, float]:
-    """(share of sub-env steps that only reset, mean episode length in policy steps)."""
-    venv = BipedVectorEnv(num_envs=N_ENVS, num_threads=1, robot=robot, action_mode="torque",
-                          max_episode_steps=1000)
+@contextmanager
+def _torque_env(robot: str, num_envs: int = N_ENVS, max_episode_steps: int = 1000
+                ) -> Iterator[BipedVectorEnv]:
+    """A 1-thread batched torque env, reset with seed 0, closed afterwards."""
+    venv = BipedVectorEnv(num_envs=num_envs, num_threads=1, robot=robot,
+                          action_mode="torque", max_episode_steps=max_episode_steps)
     try:
         venv.reset(seed=0)
-        act = _torque_actions(venv.action_space.shape)
-        stepped = 0
-        for _ in range(steps):
-            stepped += int(np.count_nonzero(~venv._done))
-            venv.step(act())
-        total = steps * N_ENVS
-        return 1.0 - stepped / total, stepped / max(total - stepped, 1)
+        yield venv
     finally:
         venv.close()
 
 
+def reset_share(robot: str, steps: int) -> tuple[float, float]:
+    """(share of sub-env steps that only reset, mean episode length in policy steps), counted
+    as ``bench-speed --batched``'s torque probe counts physics steps."""
+    with _torque_env(robot) as venv:
+        probe = _physics_probe(venv, _torque_actions(venv.action_space.shape))
+        calls = max(steps // 5, 1)  # the probe does 5 batch steps per call
+        stepped = sum(probe() for _ in range(calls)) // venv.envs[0].frame_skip
+        total = 5 * calls * N_ENVS
+        return 1.0 - stepped / total, stepped / max(total - stepped, 1)
+
+
 def step_parts(robot: str, steps: int) -> dict[str, float]:
     """Shares of a 1-thread batch step's CPU time: kernel call, resets, info, the rest."""
-    venv = BipedVectorEnv(num_envs=N_ENVS, num_threads=1, robot=robot, action_mode="torque",
-                          max_episode_steps=1000)
-    try:
-        venv.reset(seed=0)
+    with _torque_env(robot) as venv:
         act = _torque_actions(venv.action_space.shape)
         acc = {"kernel call": 0.0, "resets": 0.0, "batched info": 0.0}
         for env in venv.envs:
@@ -81,20 +86,15 @@ def step_parts(robot: str, steps: int) -> dict[str, float]:
         for _ in range(steps):
             venv.step(act())
         total = _clock() - start
-        shares = {key: value / total for key, value in acc.items()}
-        shares["the rest"] = 1.0 - sum(shares.values())
-        return shares
-    finally:
-        venv.close()
+    shares = {key: value / total for key, value in acc.items()}
+    shares["the rest"] = 1.0 - sum(shares.values())
+    return shares
 
 
 def kernel_over_raw(robot: str, repeats: int = 300) -> tuple[float, float, float]:
     """(kernel time / raw time, µs per policy step of each): 5 policy steps from the start
     state, ``repeats`` times, interleaved."""
-    venv = BipedVectorEnv(num_envs=1, num_threads=1, robot=robot, action_mode="torque",
-                          max_episode_steps=100_000)
-    try:
-        venv.reset(seed=0)
+    with _torque_env(robot, num_envs=1, max_episode_steps=100_000) as venv:
         env, stepper = venv.envs[0], venv._steppers[0]
         assert stepper is not None
         model, data = env.model, env.data
@@ -116,10 +116,8 @@ def kernel_over_raw(robot: str, repeats: int = 300) -> tuple[float, float, float
             for _ in range(5):
                 mujoco.mj_step(model, data, nstep=env.frame_skip)
             raw += _clock() - t
-        n = 5 * repeats
-        return kernel / raw, kernel / n * 1e6, raw / n * 1e6
-    finally:
-        venv.close()
+    n = 5 * repeats
+    return kernel / raw, kernel / n * 1e6, raw / n * 1e6
 
 
 def main(argv: list[str] | None = None) -> None:

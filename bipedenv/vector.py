@@ -376,10 +376,7 @@ class BipedVectorEnv(VectorEnv):
         every step), env by env otherwise."""
         no_final = all(f is None for f in self._final)
         if no_final and all(st is not None for st in self._steppers):
-            if all(info is None for info in self._infos):
-                return batchstep.batched_info(self._steppers,  # type: ignore[arg-type]
-                                              self._rec, self._warnings)
-            infos = self._patched_batch_info()
+            infos = self._patched_batch_info()  # no dict at all: the record rows as they are
             if infos is not None:
                 return infos
         per_env = self._info_list()
