@@ -252,6 +252,11 @@ def test_packaged_yml_has_only_rl_zoo_keys() -> None:
         if "buffer_size" in rest:
             rest["buffer_size"] = 1000  # the test need not allocate SAC's full buffer
         rest.pop("policy_kwargs")
+        for key in ("learning_rate", "clip_range"):  # the Zoo's "lin_<x>" schedules
+            if isinstance(rest.get(key), str):
+                kind, start = rest[key].split("_")
+                assert kind == "lin", rest[key]
+                rest[key] = lambda progress, start=float(start): progress * start
         model = cls(entry["policy"], venv, policy_kwargs=policy_kwargs, **rest)
         assert model.policy is not None
         venv.close()
@@ -261,6 +266,17 @@ def inspect_params(cls) -> list[str]:
     import inspect
 
     return list(inspect.signature(cls.__init__).parameters)
+
+
+def test_seven_link_push_entry_decays_its_learning_rate_to_zero() -> None:
+    """The 7-link push recipe's lr falls linearly from 1e-4 to 0 over the budget (the constant
+    rate drifted, docs/results.md); the other entries keep the constant 1e-4."""
+    from bipedenv.training import algo_kwargs
+
+    rate = algo_kwargs(load_hyperparams("ppo", "BTSLIPWalkerPush-v0"))["learning_rate"]
+    assert [rate(p) for p in (1.0, 0.5, 0.0)] == pytest.approx([1e-4, 5e-5, 0.0])
+    assert algo_kwargs(load_hyperparams("ppo", "BTSLIPWalker5LinkPush-v0"))[
+        "learning_rate"] == 1e-4
 
 
 def test_bipedenv_reads_the_zoo_strings() -> None:

@@ -78,11 +78,13 @@ BTSLIPWalker5LinkPush-v0:
     residual_cost_weight: 0.1
     reference_in_loop: true
     terrain_scan_points: 8
-# The 7-link needs more authority (0.5 of each torque limit per unit action) and a bounded
-# speed-tracking forward reward at the reference's 0.8 m/s: paid per m/s, the policy sped up and
-# fell more (docs/results.md section 4).
+# The 7-link needs more authority (0.5 of each torque limit per unit action), a bounded
+# speed-tracking forward reward at the reference's 0.8 m/s (paid per m/s, the policy sped up and
+# fell more) and a learning rate decaying linearly to 0 over the budget (at a constant 1e-4 the
+# policy drifted instead of settling): docs/results.md section 4.
 BTSLIPWalkerPush-v0:
   <<: *default
+  learning_rate: lin_1e-4
   env_kwargs:
     action_mode: residual
     residual_scale: 0.5

@@ -39,6 +39,7 @@ models:
     mode: residual
     path: push7-residual-ppo
     description: >-
-      7-link push recovery, torque residual at scale 0.5 tracking 0.8 m/s, PPO seed 2 (the best
-      of 5 seeds on the held-out set, tied with seed 4), 1,001,472 steps, final model; held-out
-      (200 episodes, seeds 2,000,000+): 65.5 % survive vs the reference's 35.0 %
+      7-link push recovery, torque residual at scale 0.5 tracking 0.8 m/s, PPO with a learning
+      rate decaying linearly from 1e-4 to 0, seed 0 (the best of 5 seeds on the held-out set),
+      1,001,472 steps, final model; held-out (200 episodes, seeds 2,000,000+): 76.5 % survive vs
+      the reference's 35.0 %
