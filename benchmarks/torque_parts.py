@@ -25,7 +25,12 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from bipedenv.batched_throughput import N_ENVS, _physics_probe, _torque_actions
+from bipedenv.batched_throughput import (
+    N_ENVS,
+    PROBE_BATCH_STEPS,
+    _physics_probe,
+    _torque_actions,
+)
 from bipedenv.models import ROBOTS
 from bipedenv.vector import BipedVectorEnv
 
@@ -60,9 +65,9 @@ def reset_share(robot: str, steps: int) -> tuple[float, float]:
     as ``bench-speed --batched``'s torque probe counts physics steps."""
     with _torque_env(robot) as venv:
         probe = _physics_probe(venv, _torque_actions(venv.action_space.shape))
-        calls = max(steps // 5, 1)  # the probe does 5 batch steps per call
+        calls = max(steps // PROBE_BATCH_STEPS, 1)
         stepped = sum(probe() for _ in range(calls)) // venv.envs[0].frame_skip
-        total = 5 * calls * N_ENVS
+        total = PROBE_BATCH_STEPS * calls * N_ENVS
         return 1.0 - stepped / total, stepped / max(total - stepped, 1)
 
 

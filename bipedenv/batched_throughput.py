@@ -101,11 +101,15 @@ def _single_probe(robot: str) -> tuple[gym.Env, Callable[[], int]]:
     return env, step
 
 
+# Batch steps per call of the vector probes (few, so a timed round ends close to its time).
+PROBE_BATCH_STEPS = 5
+
+
 def _vector_probe(venv: Any, action: Callable[[], np.ndarray], n: int) -> Callable[[], int]:
     def step() -> int:
-        for _ in range(5):
+        for _ in range(PROBE_BATCH_STEPS):
             venv.step(action())
-        return 5 * n
+        return PROBE_BATCH_STEPS * n
     return step
 
 
@@ -117,7 +121,7 @@ def _physics_probe(venv: Any, action: Callable[[], np.ndarray]) -> Callable[[], 
 
     def step() -> int:
         done = 0
-        for _ in range(5):
+        for _ in range(PROBE_BATCH_STEPS):
             done += int(venv.num_envs - np.count_nonzero(venv._done))
             venv.step(action())
         return done * fs

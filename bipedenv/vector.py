@@ -376,7 +376,7 @@ class BipedVectorEnv(VectorEnv):
         every step), env by env otherwise."""
         no_final = all(f is None for f in self._final)
         if no_final and all(st is not None for st in self._steppers):
-            infos = self._patched_batch_info()  # no dict at all: the record rows as they are
+            infos = self._patched_batch_info()  # record rows, patched where an env holds a dict
             if infos is not None:
                 return infos
         per_env = self._info_list()
