@@ -153,7 +153,8 @@ class _FastMixin(ABC):
     @property
     def command_slots(self) -> np.ndarray:
         """Index into :attr:`kernel_params` of each of :data:`COMMANDS`."""
-        return np.array([self._layout[COMMAND_FIELDS[c]] for c in COMMANDS], dtype=np.int64)
+        return np.array([getattr(self._layout, COMMAND_FIELDS[c]) for c in COMMANDS],
+                        dtype=np.int64)
 
     @property
     def kernel_params(self) -> np.ndarray:

@@ -24,12 +24,20 @@ last completed ``mj_step2`` (or ``mj_forward``).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, fields
 
 import mujoco
 import numpy as np
 
-from .fsm import debounce, five_link_touchdown, five_link_trailing_ends
+from .fsm import (
+    FIVE_LINK_MODES,
+    MODE_STANCE,
+    MODE_TRAILING,
+    debounce,
+    five_link_touchdown,
+    five_link_trailing_ends,
+)
 from .laws import (
     HALF_PI,
     ControllerState,
@@ -38,6 +46,7 @@ from .laws import (
     five_link_stance_rest,
     five_link_swing_length,
     force_direction,
+    optional,
     polar_to_world,
     ramped_rest_length,
     spring_damper,
@@ -45,10 +54,11 @@ from .laws import (
     swing_angle_pd,
     vbla_touchdown_angle,
 )
+from .layout import kernel_layout, pack
 from .legs import VirtualLeg, actuator_of, hold_point_still, leg_ik, set_root_swing_rates
 from .mapping import OperationalSpaceMapping, check_mapping
 
-__all__ = ["FiveLinkController", "FiveLinkParams", "set_initial_state"]
+__all__ = ["KERNEL_RULES", "P5", "FiveLinkController", "FiveLinkParams", "set_initial_state"]
 
 ROBOT = "five_link"
 SIDES = ("left", "right")
@@ -134,6 +144,75 @@ class FiveLinkParams:
         return tuple(f.name for f in fields(cls))
 
 
+
+# The parameters as one flat float array (controllers.layout), a slot per field then gravity:
+# the compiled kernel reads p[P5.k], and the Python controller packs the same slots, so the
+# rules below are one code for both implementations.
+P5 = kernel_layout("P5", FiveLinkParams, extras=("gravity",), module=__name__)
+_MODE_CODE = {mode: code for code, mode in enumerate(FIVE_LINK_MODES)}
+
+
+def stance_rest(p: Sequence[float], touchdown_length: float) -> float:
+    """Rest length of a new support phase (:func:`~controllers.laws.five_link_stance_rest`)."""
+    return five_link_stance_rest(p[P5.rest_length], touchdown_length, p[P5.preload_max],
+                                 p[P5.preload_min])
+
+
+def rest_now(p: Sequence[float], rest: float, since_touchdown: float) -> float:
+    """The support leg's rest length ``since_touchdown`` s into its support phase
+    (:func:`~controllers.laws.ramped_rest_length`)."""
+    return ramped_rest_length(rest, p[P5.rest_length], p[P5.rest_ramp_time], since_touchdown)
+
+
+def step_commands(vx: float, vz: float, pitch: float, pitch_rate: float,
+                  p: Sequence[float]) -> tuple[float, float]:
+    """The once-per-step commands both legs use: the VBLA touchdown angle ``alpha_d`` (rad)
+    from the CoM velocity, and the force-direction term ``beta_tilde`` (rad) from the trunk
+    pitch and its rate; ``p``: the :data:`P5` parameter array."""
+    alpha_d = vbla_touchdown_angle(vx, vz, p[P5.mu], p[P5.rest_length], p[P5.gravity])
+    beta_tilde = force_direction(pitch - p[P5.pitch_ref], pitch_rate, p[P5.c], p[P5.d])
+    return alpha_d, beta_tilde
+
+
+def leg_command(mode: int, rest: float, since_touchdown: float, length: float,
+                length_rate: float, angle: float, angle_rate: float, end_x: float, end_z: float,
+                com_x: float, com_z: float, alpha_d: float, beta_tilde: float, contact: bool,
+                extended: bool, scuffed: bool, support_dz: float,
+                p: Sequence[float]) -> tuple[float, float, float, float, bool, bool]:
+    """One leg's laws in its mode (code ``mode``: :data:`controllers.fsm.MODE_STANCE` ...; the
+    table in this module's docstring): ``(length target m, radial force N, tangential force N,
+    beta rad, extended, scuffed)``, the last two the swing leg's retraction state (unchanged
+    outside swing). ``rest``, ``since_touchdown``: the support phase's rest length and age;
+    ``alpha_d``, ``beta_tilde``: :func:`step_commands`; ``support_dz``: the hip's height above
+    the support foot; ``p``: the :data:`P5` parameter array. Which law runs in which mode is
+    decided here only: the Python controller and the compiled kernel both call this."""
+    k = p[P5.k]
+    kd = p[P5.k_d]
+    beta = 0.0
+    if mode == MODE_STANCE:
+        target = rest_now(p, rest, since_touchdown)
+        radial, tangential, beta = stance_law(
+            k, kd, target, length, length_rate, angle, end_x, end_z, com_x, com_z, beta_tilde,
+            optional(p[P5.has_friction], p[P5.friction]), p[P5.beta_margin])
+    elif mode == MODE_TRAILING:
+        target = rest_now(p, rest, since_touchdown)
+        radial = spring_damper(k, kd, target, length, length_rate, True)
+        tangential = 0.0
+    else:
+        target, extended, scuffed = five_link_swing_length(
+            angle - HALF_PI, alpha_d, contact, extended, scuffed, support_dz, p[P5.rest_length],
+            p[P5.retracted_fraction], p[P5.scuff_fraction], p[P5.extend_angle],
+            p[P5.extend_lead], p[P5.touchdown_extended_only] != 0.0, p[P5.swing_clearance])
+        radial = spring_damper(k, kd, target, length, length_rate, False)
+        tau_alpha = swing_angle_pd(alpha_d, angle, angle_rate, p[P5.c_sw], p[P5.d_sw])
+        tangential = tau_alpha / length
+    return target, radial, tangential, beta, extended, scuffed
+
+
+# The functions above that controllers.kernels compiles into its 5-link kernel.
+KERNEL_RULES = (stance_rest, rest_now, step_commands, leg_command)
+
+
 class _Leg:
     """Per-leg controller state (FSM mode, debounce counters, timers)."""
 
@@ -197,6 +276,8 @@ class FiveLinkController:
         self._jac_c = np.zeros((3, model.nv))
         self.ctrl = np.zeros(model.nu)
         self.state = ControllerState(legs={leg.side: leg.log for leg in self.legs})
+        # leg_command's parameters, as the kernel's P5 slots (a list: Python floats, fast items)
+        self._p_slots = pack(P5, self.params, gravity=self.gravity).tolist()
         self.reset()
 
     def reset(self) -> None:
@@ -233,33 +314,19 @@ class FiveLinkController:
         vx, vz = vel[0], vel[2]
         pitch = float(data.qpos[self.pitch_qpos])
         pitch_rate = float(data.qvel[self.pitch_dof])
-        alpha_d = vbla_touchdown_angle(vx, vz, p.mu, p.rest_length, self.gravity)
+        alpha_d, beta_tilde = step_commands(vx, vz, pitch, pitch_rate, self._p_slots)
         self._transitions(t)
         # hip height above the support foot: the swing foot's clearance reference
         support_dz = max((leg.leg.dz for leg in self.legs if leg.mode != "swing"), default=0.0)
 
+        slots = self._p_slots
         for leg in self.legs:
             vl = leg.leg
             log = leg.log
-            beta = 0.0
-            if leg.mode == "stance":
-                target = self._rest_now(leg, t)
-                beta_tilde = force_direction(pitch - p.pitch_ref, pitch_rate, p.c, p.d)
-                radial, tangential, beta = stance_law(
-                    p.k, p.k_d, target, vl.length, vl.length_rate, vl.angle, vl.end_x,
-                    vl.end_z, com[0], com[2], beta_tilde, p.friction, p.beta_margin)
-            elif leg.mode == "trailing":
-                target = self._rest_now(leg, t)
-                radial = spring_damper(p.k, p.k_d, target, vl.length, vl.length_rate, True)
-                tangential = 0.0
-            else:
-                target, leg.extended, leg.scuffed = five_link_swing_length(
-                    vl.angle - HALF_PI, alpha_d, leg.contact, leg.extended, leg.scuffed,
-                    support_dz, p.rest_length, p.retracted_fraction, p.scuff_fraction,
-                    p.extend_angle, p.extend_lead, p.touchdown_extended_only, p.swing_clearance)
-                radial = spring_damper(p.k, p.k_d, target, vl.length, vl.length_rate, False)
-                tau_alpha = swing_angle_pd(alpha_d, vl.angle, vl.angle_rate, p.c_sw, p.d_sw)
-                tangential = tau_alpha / vl.length
+            target, radial, tangential, beta, leg.extended, leg.scuffed = leg_command(
+                _MODE_CODE[leg.mode], leg.rest, t - leg.td_time, vl.length, vl.length_rate,
+                vl.angle, vl.angle_rate, vl.end_x, vl.end_z, com[0], com[2], alpha_d, beta_tilde,
+                leg.contact, leg.extended, leg.scuffed, support_dz, slots)
             fx, fz = polar_to_world(vl.angle, radial, tangential)
             log.mode = leg.mode
             log.contact = leg.contact
@@ -346,14 +413,10 @@ class FiveLinkController:
         st.double_support = any(leg.mode == "trailing" for leg in self.legs)
 
     def _stance_rest(self, touchdown_length: float) -> float:
-        """Rest length of a new support phase (:func:`~controllers.laws.five_link_stance_rest`)."""
-        p = self.params
-        return five_link_stance_rest(p.rest_length, touchdown_length, p.preload_max,
-                                     p.preload_min)
+        return stance_rest(self._p_slots, touchdown_length)
 
     def _rest_now(self, leg: _Leg, t: float) -> float:
-        p = self.params
-        return ramped_rest_length(leg.rest, p.rest_length, p.rest_ramp_time, t - leg.td_time)
+        return rest_now(self._p_slots, leg.rest, t - leg.td_time)
 
     def _begin_swing(self, leg: _Leg, t: float) -> None:
         leg.mode = "swing"

@@ -359,6 +359,12 @@ class LegFSM:
         self.phase_time = 0.0
         self.struck = False
 
+    @property
+    def phase_code(self) -> int:
+        """The phase as its code (``PH_*``), what the compiled rules and the robots'
+        ``leg_command`` take."""
+        return self._phase
+
     def sense(self, heel_raw: bool, toe_raw: bool) -> FootCondition:
         """Debounce this step's raw contacts; returns the foot condition."""
         self._foot = foot_code(self.heel.update(heel_raw), self.toe.update(toe_raw))

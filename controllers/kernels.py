@@ -38,11 +38,8 @@ from .fsm import (
     MODE_STANCE,
     MODE_SWING,
     MODE_TRAILING,
-    PH_LOADING,
-    PH_PUSH_OFF,
     PH_STANCE,
     PH_SWING,
-    PH_TRAILING,
     advance,
     debounce,
     five_link_touchdown,
@@ -53,24 +50,11 @@ from .fsm import (
 )
 from .laws import (
     HALF_PI,
-    ankle_damped,
-    ankle_push_off,
-    ankle_swing,
     clip,
-    five_link_stance_rest,
-    five_link_swing_length,
-    force_direction,
     polar_jt_torque,
     polar_state,
     polar_to_world,
-    preloaded_rest_length,
-    ramped_rest_length,
-    seven_link_swing_length,
     spring_damper,
-    spring_damper_tracking,
-    stance_law,
-    swing_angle_pd,
-    vbla_touchdown_angle,
 )
 
 __all__ = ["KERNEL_CODES", "SOURCES", "five_link_step", "robot_step", "seven_link_step"]
@@ -89,6 +73,8 @@ def _compile_rules() -> None:
         for fn in list(vars(module).values()):
             if inspect.isfunction(fn) and fn.__module__ == module.__name__:
                 register_jitable(inline="always")(fn)
+    for fn in five_link.KERNEL_RULES + seven_link.KERNEL_RULES:
+        register_jitable(inline="always")(fn)
 
 
 _compile_rules()
@@ -173,12 +159,6 @@ def _leg_geometry(leg: int, hip_site: int, end_site: int, chain: np.ndarray, nch
 
 
 @njit(cache=True, inline="always")
-def _friction(has_friction: float, friction: float) -> float | None:
-    """The parameter array's (flag, value) pair as the laws' ``friction`` (None: no cone)."""
-    return friction if has_friction != 0.0 else None
-
-
-@njit(cache=True, inline="always")
 def _jt_clip(leg: int, radial: float, tau_alpha: float, geo: np.ndarray, act0: int, act1: int,
              ctrlrange: np.ndarray, ctrl: np.ndarray) -> None:
     """:meth:`controllers.legs.VirtualLeg.joint_torques` of the hip and knee, clipped."""
@@ -246,7 +226,7 @@ I5_N = I5_LEG0 + 2 * I5_LEG_N
 # leg modes: the codes of controllers.fsm (MODE_*)
 
 # float params (float64): a slot per FiveLinkParams field (controllers.layout), then gravity
-P5 = layout.kernel_layout("P5", five_link.FiveLinkParams, extras=("gravity",), module=__name__)
+P5 = five_link.P5
 
 # float state (float64): globals then per leg (since, rest, td_time)
 F5_TIME, F5_ALPHA_D, F5_PITCH, F5_PITCH_RATE, F5_VX, F5_VZ = range(6)
@@ -258,14 +238,7 @@ F5_N = F5_LEG0 + 2 * F5_LEG_N
 
 @njit(cache=True, inline="always")
 def _rest_now5(fv: np.ndarray, fl: int, p: np.ndarray, t: float) -> float:
-    return ramped_rest_length(fv[fl + S5_REST], p[P5.rest_length], p[P5.rest_ramp_time],
-                              t - fv[fl + S5_TD])
-
-
-@njit(cache=True, inline="always")
-def _stance_rest5(p: np.ndarray, touchdown_length: float) -> float:
-    return five_link_stance_rest(p[P5.rest_length], touchdown_length, p[P5.preload_max],
-                                 p[P5.preload_min])
+    return five_link.rest_now(p, fv[fl + S5_REST], t - fv[fl + S5_TD])
 
 
 @njit(cache=True)
@@ -293,7 +266,7 @@ def five_link_step(t: float, qpos: np.ndarray, qvel: np.ndarray, sensordata: np.
         fw = F5_LEG0 + (1 - s) * F5_LEG_N
         iv[bs + L5_MODE] = MODE_STANCE
         iv[bs + L5_CONTACT] = 1
-        fv[fs + S5_REST] = _stance_rest5(p, geo[s * GEO_N + G_L])
+        fv[fs + S5_REST] = five_link.stance_rest(p, geo[s * GEO_N + G_L])
         fv[fs + S5_TD] = t
         fv[fs + S5_SINCE] = t
         iv[bw + L5_MODE] = MODE_SWING
@@ -309,7 +282,7 @@ def five_link_step(t: float, qpos: np.ndarray, qvel: np.ndarray, sensordata: np.
     com_z = subtree_com[trunk3 + 2]
     pitch = qpos[iv[I5_PITCH_QPOS]]
     pitch_rate = qvel[iv[I5_PITCH_DOF]]
-    alpha_d = vbla_touchdown_angle(vx, vz, p[P5.mu], p[P5.rest_length], p[P5.gravity])
+    alpha_d, beta_tilde = five_link.step_commands(vx, vz, pitch, pitch_rate, p)
 
     # --- transitions (FiveLinkController._transitions) ---
     for i in range(2):
@@ -345,7 +318,7 @@ def five_link_step(t: float, qpos: np.ndarray, qvel: np.ndarray, sensordata: np.
                     iv[bo + L5_SCUFF] = 0
             iv[b + L5_MODE] = MODE_STANCE
             fv[fl + S5_SINCE] = t
-            fv[fl + S5_REST] = _stance_rest5(p, geo[g + G_L])
+            fv[fl + S5_REST] = five_link.stance_rest(p, geo[g + G_L])
             fv[fl + S5_TD] = t
             iv[I5_STANCE] = i
             iv[I5_STEPS] += 1
@@ -362,9 +335,6 @@ def five_link_step(t: float, qpos: np.ndarray, qvel: np.ndarray, sensordata: np.
                 support_dz = dz
             have_support = True
 
-    k = p[P5.k]
-    kd = p[P5.k_d]
-    l0 = p[P5.rest_length]
     for i in range(2):
         b = I5_LEG0 + i * I5_LEG_N
         fl = F5_LEG0 + i * F5_LEG_N
@@ -374,28 +344,12 @@ def five_link_step(t: float, qpos: np.ndarray, qvel: np.ndarray, sensordata: np.
         length_rate = geo[g + G_LR]
         angle_rate = geo[g + G_AR]
         mode = iv[b + L5_MODE]
-        beta = 0.0
-        if mode == MODE_STANCE:
-            target = _rest_now5(fv, fl, p, t)
-            beta_tilde = force_direction(pitch - p[P5.pitch_ref], pitch_rate, p[P5.c], p[P5.d])
-            radial, tangential, beta = stance_law(
-                k, kd, target, length, length_rate, angle, geo[g + G_EX], geo[g + G_EZ], com_x,
-                com_z, beta_tilde, _friction(p[P5.has_friction], p[P5.friction]), p[P5.beta_margin])
-        elif mode == MODE_TRAILING:
-            target = _rest_now5(fv, fl, p, t)
-            radial = spring_damper(k, kd, target, length, length_rate, True)
-            tangential = 0.0
-        else:
-            target, extended, scuffed = five_link_swing_length(
-                angle - HALF_PI, alpha_d, iv[b + L5_CONTACT] != 0, iv[b + L5_EXT] != 0,
-                iv[b + L5_SCUFF] != 0, support_dz, l0, p[P5.retracted_fraction],
-                p[P5.scuff_fraction], p[P5.extend_angle], p[P5.extend_lead],
-                p[P5.touchdown_extended_only] != 0.0, p[P5.swing_clearance])
-            iv[b + L5_EXT] = 1 if extended else 0
-            iv[b + L5_SCUFF] = 1 if scuffed else 0
-            radial = spring_damper(k, kd, target, length, length_rate, False)
-            tau_alpha = swing_angle_pd(alpha_d, angle, angle_rate, p[P5.c_sw], p[P5.d_sw])
-            tangential = tau_alpha / length
+        target, radial, tangential, beta, extended, scuffed = five_link.leg_command(
+            mode, fv[fl + S5_REST], t - fv[fl + S5_TD], length, length_rate, angle, angle_rate,
+            geo[g + G_EX], geo[g + G_EZ], com_x, com_z, alpha_d, beta_tilde,
+            iv[b + L5_CONTACT] != 0, iv[b + L5_EXT] != 0, iv[b + L5_SCUFF] != 0, support_dz, p)
+        iv[b + L5_EXT] = 1 if extended else 0
+        iv[b + L5_SCUFF] = 1 if scuffed else 0
         o = i * LOG_N
         log[o + LG_MODE] = mode
         log[o + LG_CONTACT] = iv[b + L5_CONTACT]
@@ -421,8 +375,7 @@ I7_N = I7_LEG0 + 2 * I7_LEG_N
 
 # float params (float64): a slot per SevenLinkParams field (its FSMParams' flattened), then
 # gravity and the FSM's control step
-P7 = layout.kernel_layout("P7", seven_link.SevenLinkParams, extras=("gravity", "dt"),
-                          module=__name__)
+P7 = seven_link.P7
 
 # float state (float64): globals then per leg (rest, phase_time, swing_time)
 F7_TIME, F7_ALPHA_D, F7_PITCH, F7_PITCH_RATE, F7_VX, F7_VZ = range(6)
@@ -469,12 +422,8 @@ def _advance7(iv: np.ndarray, fv: np.ndarray, p: np.ndarray, leg: int, struck: b
 
 
 @njit(cache=True, inline="always")
-def _set_rest7(fv: np.ndarray, iv: np.ndarray, p: np.ndarray, leg: int, length: float) -> None:
-    if p[P7.has_stance_preload] != 0.0:
-        fv[F7_LEG0 + leg * F7_LEG_N + S7_REST] = preloaded_rest_length(p[P7.rest_length], length,
-                                                                       p[P7.stance_preload])
-    else:
-        fv[F7_LEG0 + leg * F7_LEG_N + S7_REST] = p[P7.rest_length]
+def _set_rest7(fv: np.ndarray, p: np.ndarray, leg: int, length: float) -> None:
+    fv[F7_LEG0 + leg * F7_LEG_N + S7_REST] = seven_link.stance_rest(p, length)
 
 
 @njit(cache=True)
@@ -496,7 +445,7 @@ def seven_link_step(t: float, qpos: np.ndarray, qvel: np.ndarray, sensordata: np
         seven_link_fsm_reset(iv, fv, p, s, PH_STANCE)
         seven_link_fsm_reset(iv, fv, p, 1 - s, PH_SWING)
         iv[I7_TOUCHDOWNS] = 0
-        _set_rest7(fv, iv, p, s, geo[s * GEO_N + G_L])
+        _set_rest7(fv, p, s, geo[s * GEO_N + G_L])
         iv[I7_STARTED] = 1
     trunk3 = 3 * iv[I7_TRUNK]
     vx = subtree_linvel[trunk3]
@@ -509,7 +458,6 @@ def seven_link_step(t: float, qpos: np.ndarray, qvel: np.ndarray, sensordata: np
     thr = p[P7.touch_threshold]
     k = p[P7.k]
     kd = p[P7.k_d]
-    l0 = p[P7.rest_length]
 
     # --- GaitFSM.update ---
     on_steps = iv[I7_ON_STEPS]
@@ -543,11 +491,7 @@ def seven_link_step(t: float, qpos: np.ndarray, qvel: np.ndarray, sensordata: np
         else:
             _advance7(iv, fv, p, 1, ready1, ready0, com_past, spring)
 
-    alpha_d = vbla_touchdown_angle(vx, vz, p[P7.mu], l0, p[P7.gravity])
-    beta_tilde = force_direction(pitch - p[P7.pitch_ref], pitch_rate, p[P7.c], p[P7.d])
-    friction = _friction(p[P7.has_friction], p[P7.friction])
-    k_a = p[P7.k_a]
-    d_a = p[P7.ankle_damping]
+    alpha_d, beta_tilde = seven_link.step_commands(vx, vz, pitch, pitch_rate, p)
     for i in range(2):
         b = I7_LEG0 + i * I7_LEG_N
         g = i * GEO_N
@@ -556,35 +500,12 @@ def seven_link_step(t: float, qpos: np.ndarray, qvel: np.ndarray, sensordata: np
         length_rate = geo[g + G_LR]
         angle_rate = geo[g + G_AR]
         phase = iv[b + L7_PHASE]
-        beta = 0.0
-        q_a = qpos[iv[b + L7_ANKLE_QPOS]]
-        qd_a = qvel[iv[b + L7_ANKLE_DOF]]
         if iv[b + L7_STRUCK] != 0:
-            _set_rest7(fv, iv, p, i, length)
-        rest = fv[F7_LEG0 + i * F7_LEG_N + S7_REST]
-        if phase == PH_LOADING or phase == PH_STANCE or phase == PH_PUSH_OFF:
-            target = rest
-            radial, tangential, beta = stance_law(
-                k, kd, target, length, length_rate, angle, geo[g + G_EX], geo[g + G_EZ], com_x,
-                com_z, beta_tilde, friction, p[P7.beta_margin])
-            if phase == PH_PUSH_OFF:
-                ankle = ankle_push_off(k_a, d_a, p[P7.push_off_ankle], q_a, qd_a)
-            else:  # heel-strike and foot-flat damping
-                ankle = ankle_damped(d_a, qd_a)
-        elif phase == PH_TRAILING:
-            target = rest
-            radial = spring_damper(k, kd, target, length, length_rate, True)
-            tangential = 0.0
-            ankle = ankle_push_off(k_a, d_a, p[P7.push_off_ankle], q_a, qd_a)
-        else:  # SWING, LIFT_OFF
-            target, target_rate = seven_link_swing_length(
-                angle, angle_rate, p[P7.pitch_ref], l0, p[P7.max_retraction],
-                p[P7.retraction_window])
-            radial = spring_damper_tracking(k, p[P7.swing_length_damping], target, target_rate,
-                                            length, length_rate)
-            tau_alpha = swing_angle_pd(alpha_d, angle, angle_rate, p[P7.c_sw], p[P7.d_sw])
-            tangential = tau_alpha / length
-            ankle = ankle_swing(k_a, d_a, p[P7.swing_ankle], q_a, qd_a)
+            _set_rest7(fv, p, i, length)
+        target, radial, tangential, beta, ankle = seven_link.leg_command(
+            phase, fv[F7_LEG0 + i * F7_LEG_N + S7_REST], length, length_rate, angle, angle_rate,
+            geo[g + G_EX], geo[g + G_EZ], com_x, com_z, alpha_d, beta_tilde,
+            qpos[iv[b + L7_ANKLE_QPOS]], qvel[iv[b + L7_ANKLE_DOF]], p)
         o = i * LOG_N
         log[o + LG_MODE] = phase
         log[o + LG_HEEL] = iv[b + L7_HEEL]

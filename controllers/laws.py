@@ -44,6 +44,7 @@ __all__ = [
     "five_link_swing_length",
     "force_direction",
     "grf_polar",
+    "optional",
     "polar_jt_torque",
     "polar_state",
     "polar_to_world",
@@ -347,6 +348,12 @@ def polar_jt_torque(dx: float, dz: float, length: float, jx: float, jz: float, r
 def clip(value: float, lo: float, hi: float) -> float:
     """``value`` clipped to ``[lo, hi]`` (actuator limits)."""
     return lo if value < lo else hi if value > hi else value
+
+
+def optional(has_value: float, value: float) -> float | None:
+    """A ``float | None`` parameter from its two packed slots (``has_<name>``, ``<name>``:
+    :mod:`controllers.layout`): the value, or None where the flag is 0."""
+    return value if has_value != 0.0 else None
 
 
 @dataclass

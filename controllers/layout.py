@@ -14,14 +14,17 @@ flattened under their own names (shared names across robots stay shared: ``min_s
 controller, and get no float slot. ``extras``: values that are not parameters (gravity, the
 control step) appended after the fields, given to :func:`pack` by keyword.
 
-The layout is an :class:`enum.IntEnum`: numba compiles ``p[P5.k]`` with a constant index, as a
-module-level integer.
+The layout is a named tuple of the slot indices (``P5.k == 0``, ``P5._fields`` the slot names):
+numba freezes a global tuple as a constant, so ``p[P5.k]`` compiles to a constant index, and
+the Python controllers, which read the same slots through the robots' ``leg_command``
+(~20 per 7-link step), pay a C-level attribute read (an ``IntEnum`` member, what this was
+before, costs 2-4x that on Python 3.11).
 """
 
 from __future__ import annotations
 
+import collections
 import dataclasses
-import enum
 import types
 import typing
 from collections.abc import Iterator
@@ -58,8 +61,9 @@ def _slots(cls: type) -> Iterator[tuple[str, str]]:
 
 
 def kernel_layout(name: str, params_cls: type, extras: tuple[str, ...] = (),
-                  module: str | None = None) -> type[enum.IntEnum]:
-    """The slot of each float parameter of ``params_cls`` (then ``extras``), as an IntEnum."""
+                  module: str | None = None) -> Any:
+    """The slot of each float parameter of ``params_cls`` (then ``extras``), as a named tuple:
+    ``layout.<slot name>`` is the slot's index, ``layout._fields`` the names in slot order."""
     names = [slot for slot, _ in _slots(params_cls)] + list(extras)
     seen: set[str] = set()
     for slot in names:
@@ -67,10 +71,9 @@ def kernel_layout(name: str, params_cls: type, extras: tuple[str, ...] = (),
             raise ValueError(f"{params_cls.__name__}: slot {slot!r} appears twice in the "
                              f"kernel layout (a nested field or an extra repeats a name)")
         seen.add(slot)
-    layout = enum.IntEnum(name, [(slot, i) for i, slot in enumerate(names)],  # type: ignore[misc]
-                          module=module)
-    layout.params_cls = params_cls  # type: ignore[attr-defined]
-    return layout
+    cls = collections.namedtuple(name, names, module=module)  # type: ignore[misc]
+    cls.params_cls = params_cls  # type: ignore[attr-defined]
+    return cls(*range(len(names)))
 
 
 def _values(params: Any) -> Iterator[tuple[str, float]]:
@@ -82,20 +85,20 @@ def _values(params: Any) -> Iterator[tuple[str, float]]:
             yield f.name, value
 
 
-def pack(layout: type[enum.IntEnum], params: Any, **extras: float) -> np.ndarray:
+def pack(layout: Any, params: Any, **extras: float) -> np.ndarray:
     """The kernel's float parameter array for ``params`` (an instance of the layout's class)."""
-    cls = layout.params_cls  # type: ignore[attr-defined]
+    cls = layout.params_cls
+    name_of_layout = type(layout).__name__
     if not isinstance(params, cls):
         raise TypeError(f"expected {cls.__name__}, got {type(params).__name__}")
     kinds = dict(_slots(cls))
     values = dict(_values(params))
     p = np.zeros(len(layout), dtype=np.float64)
-    for slot in layout:
-        name = slot.name
+    for name, slot in zip(layout._fields, layout, strict=True):
         kind = kinds.get(name)
         if kind is None:
             if name not in extras:
-                raise ValueError(f"kernel layout {layout.__name__} needs the extra {name!r}; "
+                raise ValueError(f"kernel layout {name_of_layout} needs the extra {name!r}; "
                                  f"given: {sorted(extras)}")
             p[slot] = float(extras[name])
         elif kind == "has":
@@ -105,7 +108,7 @@ def pack(layout: type[enum.IntEnum], params: Any, **extras: float) -> np.ndarray
             p[slot] = 0.0 if value is None else float(value)
         else:
             p[slot] = float(values[name])
-    unknown = set(extras) - {slot.name for slot in layout}
+    unknown = set(extras) - set(layout._fields)
     if unknown:
-        raise ValueError(f"kernel layout {layout.__name__} has no extra(s) {sorted(unknown)}")
+        raise ValueError(f"kernel layout {name_of_layout} has no extra(s) {sorted(unknown)}")
     return p

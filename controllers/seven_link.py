@@ -31,12 +31,22 @@ itself). Contacts come from the touch sensors, i.e. from the last ``mj_step2``/`
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field, fields
 
 import mujoco
 import numpy as np
 
-from .fsm import STANCE_PHASES, FSMParams, GaitFSM, Phase
+from .fsm import (
+    PH_LOADING,
+    PH_PUSH_OFF,
+    PH_STANCE,
+    PH_TRAILING,
+    STANCE_PHASES,
+    FSMParams,
+    GaitFSM,
+    Phase,
+)
 from .laws import (
     HALF_PI,
     ControllerState,
@@ -47,6 +57,7 @@ from .laws import (
     apply_polar_jt,
     clip,
     force_direction,
+    optional,
     polar_to_world,
     preloaded_rest_length,
     seven_link_swing_length,
@@ -56,10 +67,13 @@ from .laws import (
     swing_angle_pd,
     vbla_touchdown_angle,
 )
+from .layout import kernel_layout, pack
 from .legs import VirtualLeg, actuator_of, hold_point_still, leg_ik, set_root_swing_rates
 from .mapping import OperationalSpaceMapping, check_mapping
 
 __all__ = [
+    "KERNEL_RULES",
+    "P7",
     "InitialStateDistribution",
     "NOMINAL_START",
     "SevenLinkController",
@@ -147,6 +161,75 @@ class SevenLinkParams:
         return tuple(f.name for f in fields(cls))
 
 
+# The parameters as one flat float array (controllers.layout), a slot per field then gravity
+# and the FSM's control step: the compiled kernel reads p[P7.k], and the Python controller packs
+# the same slots, so the rules below are one code for both implementations.
+P7 = kernel_layout("P7", SevenLinkParams, extras=("gravity", "dt"), module=__name__)
+
+
+def stance_rest(p: Sequence[float], touchdown_length: float) -> float:
+    """Stance rest length of a new support phase: L0, or (``stance_preload``) at least the
+    touchdown length plus the preload, so a foot landing on a crest keeps a springy leg."""
+    if p[P7.has_stance_preload] != 0.0:
+        return preloaded_rest_length(p[P7.rest_length], touchdown_length, p[P7.stance_preload])
+    return p[P7.rest_length]
+
+
+def step_commands(vx: float, vz: float, pitch: float, pitch_rate: float,
+                  p: Sequence[float]) -> tuple[float, float]:
+    """The once-per-step commands both legs use: the VBLA touchdown angle ``alpha_d`` (rad)
+    from the CoM velocity, and the force-direction term ``beta_tilde`` (rad) from the trunk
+    pitch and its rate; ``p``: the :data:`P7` parameter array."""
+    alpha_d = vbla_touchdown_angle(vx, vz, p[P7.mu], p[P7.rest_length], p[P7.gravity])
+    beta_tilde = force_direction(pitch - p[P7.pitch_ref], pitch_rate, p[P7.c], p[P7.d])
+    return alpha_d, beta_tilde
+
+
+def leg_command(phase: int, rest: float, length: float, length_rate: float, angle: float,
+                angle_rate: float, end_x: float, end_z: float, com_x: float, com_z: float,
+                alpha_d: float, beta_tilde: float, q_a: float, qd_a: float,
+                p: Sequence[float]) -> tuple[float, float, float, float, float]:
+    """One leg's laws in its FSM phase (code ``phase``, :data:`controllers.fsm.PH_SWING` ...;
+    the table in this module's docstring): ``(length target m, radial force N, tangential force
+    N, beta rad, ankle torque Nm)``. ``rest``: the stance rest length; ``alpha_d``: the VBLA
+    touchdown angle; ``beta_tilde``: the force-direction term; ``q_a``, ``qd_a``: the ankle
+    angle and rate; ``p``: the :data:`P7` parameter array. Which law runs in which phase is
+    decided here only: the Python controller and the compiled kernel both call this."""
+    k = p[P7.k]
+    kd = p[P7.k_d]
+    k_a = p[P7.k_a]
+    d_a = p[P7.ankle_damping]
+    beta = 0.0
+    if phase == PH_LOADING or phase == PH_STANCE or phase == PH_PUSH_OFF:
+        target = rest
+        radial, tangential, beta = stance_law(
+            k, kd, target, length, length_rate, angle, end_x, end_z, com_x, com_z, beta_tilde,
+            optional(p[P7.has_friction], p[P7.friction]), p[P7.beta_margin])
+        if phase == PH_PUSH_OFF:
+            ankle = ankle_push_off(k_a, d_a, p[P7.push_off_ankle], q_a, qd_a)
+        else:  # heel-strike and foot-flat damping
+            ankle = ankle_damped(d_a, qd_a)
+    elif phase == PH_TRAILING:
+        target = rest
+        radial = spring_damper(k, kd, target, length, length_rate, True)
+        tangential = 0.0
+        ankle = ankle_push_off(k_a, d_a, p[P7.push_off_ankle], q_a, qd_a)
+    else:  # SWING, LIFT_OFF
+        target, target_rate = seven_link_swing_length(
+            angle, angle_rate, p[P7.pitch_ref], p[P7.rest_length], p[P7.max_retraction],
+            p[P7.retraction_window])
+        radial = spring_damper_tracking(k, p[P7.swing_length_damping], target, target_rate,
+                                        length, length_rate)
+        tau_alpha = swing_angle_pd(alpha_d, angle, angle_rate, p[P7.c_sw], p[P7.d_sw])
+        tangential = tau_alpha / length
+        ankle = ankle_swing(k_a, d_a, p[P7.swing_ankle], q_a, qd_a)
+    return target, radial, tangential, beta, ankle
+
+
+# The functions above that controllers.kernels compiles into its 7-link kernel.
+KERNEL_RULES = (stance_rest, step_commands, leg_command)
+
+
 @dataclass
 class SevenLinkLegLog(LegLog):
     """:class:`~controllers.laws.LegLog` plus the 7-link's foot and ankle."""
@@ -219,6 +302,9 @@ class SevenLinkController:
         self.dt = float(model.opt.timestep)
         self.legs: tuple[_Leg, _Leg] = (_Leg(model, SIDES[0]), _Leg(model, SIDES[1]))
         self.fsm = GaitFSM(self.dt, self.params.fsm)
+        # leg_command's parameters, as the kernel's P7 slots (a list: Python floats, fast items)
+        self._p_slots = pack(P7, self.params, gravity=self.gravity,
+                             dt=self.fsm.legs[0].dt).tolist()
         act_dofs = [d for leg in self.legs for d in leg.leg.joint_dofs]
         self.osc = OperationalSpaceMapping(model, act_dofs) if mapping == "osc" else None
         self._jac_c = np.zeros((3, model.nv))
@@ -249,11 +335,7 @@ class SevenLinkController:
         self._started = True
 
     def _set_rest(self, leg: _Leg) -> None:
-        """Stance rest length of a new support phase: L0, or (``stance_preload``) at least the
-        touchdown length plus the preload, so a foot landing on a crest keeps a springy leg."""
-        p = self.params
-        leg.rest = (p.rest_length if p.stance_preload is None
-                    else preloaded_rest_length(p.rest_length, leg.leg.length, p.stance_preload))
+        leg.rest = stance_rest(self._p_slots, leg.leg.length)
 
     # --- per step ------------------------------------------------------------------------------
     _VIEWS = ("_data", "_qpos", "_qvel", "_sensors", "_site_xpos", "_subtree_com",
@@ -318,42 +400,18 @@ class SevenLinkController:
              com_x > site_xpos.item(3 * right.toe_site)),
             (f0, f1),
         )
-        alpha_d = vbla_touchdown_angle(vx, vz, p.mu, p.rest_length, self.gravity)
-        beta_tilde = force_direction(pitch - p.pitch_ref, pitch_rate, p.c, p.d)
-        k_a = p.k_a
-        d_a = p.ankle_damping
+        slots = self._p_slots
+        alpha_d, beta_tilde = step_commands(vx, vz, pitch, pitch_rate, slots)
         for leg, lfsm in zip(self.legs, fsm.legs, strict=True):
             vl = leg.leg
             log = leg.log
             phase = lfsm.phase
-            beta = 0.0
-            q_a = qpos.item(leg.ankle_qpos)
-            qd_a = qvel.item(leg.ankle_dof)
             if lfsm.struck:
                 self._set_rest(leg)
-            if phase in STANCE_PHASES:
-                target = leg.rest
-                radial, tangential, beta = stance_law(
-                    p.k, p.k_d, target, vl.length, vl.length_rate, vl.angle, vl.end_x,
-                    vl.end_z, com_x, com_z, beta_tilde, p.friction, p.beta_margin)
-                if phase is Phase.PUSH_OFF:
-                    ankle = ankle_push_off(k_a, d_a, p.push_off_ankle, q_a, qd_a)
-                else:  # heel-strike and foot-flat damping
-                    ankle = ankle_damped(d_a, qd_a)
-            elif phase is Phase.TRAILING:
-                target = leg.rest
-                radial = spring_damper(p.k, p.k_d, target, vl.length, vl.length_rate, True)
-                tangential = 0.0
-                ankle = ankle_push_off(k_a, d_a, p.push_off_ankle, q_a, qd_a)
-            else:  # SWING, LIFT_OFF
-                target, target_rate = seven_link_swing_length(
-                    vl.angle, vl.angle_rate, p.pitch_ref, p.rest_length, p.max_retraction,
-                    p.retraction_window)
-                radial = spring_damper_tracking(p.k, p.swing_length_damping, target,
-                                                target_rate, vl.length, vl.length_rate)
-                tau_alpha = swing_angle_pd(alpha_d, vl.angle, vl.angle_rate, p.c_sw, p.d_sw)
-                tangential = tau_alpha / vl.length
-                ankle = ankle_swing(k_a, d_a, p.swing_ankle, q_a, qd_a)
+            target, radial, tangential, beta, ankle = leg_command(
+                lfsm.phase_code, leg.rest, vl.length, vl.length_rate, vl.angle, vl.angle_rate,
+                vl.end_x, vl.end_z, com_x, com_z, alpha_d, beta_tilde,
+                qpos.item(leg.ankle_qpos), qvel.item(leg.ankle_dof), slots)
             fx, fz = polar_to_world(vl.angle, radial, tangential)
             log.mode = phase  # a StrEnum: equal to its name string, no .value lookup
             log.foot = lfsm.foot

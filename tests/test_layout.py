@@ -30,8 +30,8 @@ class _Params:
 
 def test_rules_per_field_kind() -> None:
     layout = kernel_layout("L", _Params, extras=("gravity",))
-    assert [m.name for m in layout] == ["a", "has_limit", "limit", "gain", "flag", "gravity"]
-    assert [int(m) for m in layout] == list(range(6))
+    assert list(layout._fields) == ["a", "has_limit", "limit", "gain", "flag", "gravity"]
+    assert list(layout) == list(range(6)) and layout.gain == 3
     p = pack(layout, _Params(limit=0.25, inner=_Inner(gain=-4.0, flag=False)), gravity=9.81)
     np.testing.assert_array_equal(p, [1.5, 1.0, 0.25, -4.0, 0.0, 9.81])
     p = pack(layout, _Params(), gravity=1.0)
@@ -70,7 +70,7 @@ def _float_fields(cls: type) -> set[str]:
 
 @pytest.mark.parametrize(("layout", "cls"), [(K.P5, FiveLinkParams), (K.P7, SevenLinkParams)])
 def test_robot_layouts_hold_every_float_parameter(layout: type, cls: type) -> None:
-    names = {m.name for m in layout}
+    names = set(layout._fields)
     assert _float_fields(cls) <= names
     assert "gravity" in names
 
@@ -89,4 +89,4 @@ def test_packed_values_are_the_instance_values() -> None:
 def test_commands_name_fields_both_robots_share() -> None:
     assert tuple(COMMAND_FIELDS) == COMMANDS
     for layout in (K.P5, K.P7):
-        assert set(COMMAND_FIELDS.values()) <= {m.name for m in layout}
+        assert set(COMMAND_FIELDS.values()) <= set(layout._fields)
