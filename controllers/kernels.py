@@ -6,10 +6,12 @@ between ``mj_subtreeVel`` and the returned controls: the virtual legs' geometry 
 Jacobians, contact debouncing, the gait state machine, the stance / swing / trailing laws, the
 ankle laws, the Jacobian-transpose mapping and the clipping.
 
-The laws and the FSM's rules are not written here: this module compiles the functions of
-:mod:`controllers.laws` and :mod:`controllers.fsm` (every top-level function there, with
-``register_jitable``) and calls them, so the Python controllers and these kernels run the same
-code. What is here is the state in flat arrays and the order of the calls.
+The laws, the FSM's rules and which law runs in which gait phase are not written here: this
+module compiles the functions of :mod:`controllers.laws` and :mod:`controllers.fsm` (every
+top-level function there) and each robot module's ``KERNEL_RULES`` (``step_commands``,
+``leg_command``, the rest-length rules), with ``register_jitable``, and calls them, so the
+Python controllers and these kernels run the same code. What is here is the state in flat
+arrays and the order of the calls.
 :mod:`controllers.numba_cache` keys the kernels' on-disk cache on those files as well.
 
 Why a kernel (docs/performance.md, "Controller cost"): the Python controllers' time is the

@@ -217,3 +217,47 @@ def test_compiled_leg_commands_are_the_python_ones_bit_for_bit() -> None:
                    five_link.step_commands(args[3], args[5], args[11], args[1], p5.tolist()))
             assert repr(five(code, a5, flags, p5)) == repr(py5)
     assert not math.isnan(seven(PH_SWING, a7, p7)[0][0])
+
+
+# The per-phase laws: called from the robots' leg_command / step_commands only, so a change of
+# what a phase does is one edit that both implementations run.
+PHASE_LAWS = ("stance_law", "ankle_damped", "ankle_push_off", "ankle_swing", "swing_angle_pd",
+              "seven_link_swing_length", "five_link_swing_length", "spring_damper_tracking",
+              "vbla_touchdown_angle", "force_direction", "ramped_rest_length",
+              "five_link_stance_rest", "preloaded_rest_length")
+
+
+def _law_calls(path: str) -> dict[str, set[str]]:
+    """The PHASE_LAWS each top-level function (or method, as Class.method) of a file calls."""
+    import ast
+
+    tree = ast.parse(open(path, encoding="utf-8").read())
+    out: dict[str, set[str]] = {}
+
+    def visit(node: ast.AST, name: str) -> None:
+        calls = {n.func.id for n in ast.walk(node)
+                 if isinstance(n, ast.Call) and isinstance(n.func, ast.Name)
+                 and n.func.id in PHASE_LAWS}
+        if calls:
+            out[name] = calls
+
+    for node in tree.body:
+        if isinstance(node, ast.FunctionDef):
+            visit(node, node.name)
+        elif isinstance(node, ast.ClassDef):
+            for item in node.body:
+                if isinstance(item, ast.FunctionDef):
+                    visit(item, f"{node.name}.{item.name}")
+    return out
+
+
+def test_phase_laws_are_called_in_one_place_per_robot() -> None:
+    from bipedenv.controllers import kernels
+
+    assert _law_calls(kernels.__file__) == {}
+    assert set(_law_calls(seven_link.__file__)) == {"stance_rest", "step_commands",
+                                                    "leg_command"}
+    assert set(_law_calls(five_link.__file__)) == {"stance_rest", "rest_now", "step_commands",
+                                                   "leg_command"}
+    for module in (five_link, seven_link):
+        assert {f.__name__ for f in module.KERNEL_RULES} == set(_law_calls(module.__file__))
