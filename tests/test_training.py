@@ -248,18 +248,18 @@ def test_packaged_yml_has_only_rl_zoo_keys() -> None:
                 assert callable(by_path(name)), name
             rest = {k: v for k, v in entry.items() if k not in zoo_keys}
             assert set(rest) <= set(inspect_params(cls)), set(rest) - set(inspect_params(cls))
-        venv = make_vec_env(FLAT, n_envs=1, env_kwargs=entry["env_kwargs"])
-        if "buffer_size" in rest:
-            rest["buffer_size"] = 1000  # the test need not allocate SAC's full buffer
-        rest.pop("policy_kwargs")
-        for key in ("learning_rate", "clip_range"):  # the Zoo's "lin_<x>" schedules
-            if isinstance(rest.get(key), str):
-                kind, start = rest[key].split("_")
-                assert kind == "lin", rest[key]
-                rest[key] = lambda progress, start=float(start): progress * start
-        model = cls(entry["policy"], venv, policy_kwargs=policy_kwargs, **rest)
-        assert model.policy is not None
-        venv.close()
+            venv = make_vec_env(FLAT, n_envs=1, env_kwargs=entry["env_kwargs"])
+            if "buffer_size" in rest:
+                rest["buffer_size"] = 1000  # the test need not allocate SAC's full buffer
+            rest.pop("policy_kwargs")
+            for key in ("learning_rate", "clip_range"):  # the Zoo's "lin_<x>" schedules
+                if isinstance(rest.get(key), str):
+                    kind, start = rest[key].split("_")
+                    assert kind == "lin", rest[key]
+                    rest[key] = lambda progress, start=float(start): progress * start
+            model = cls(entry["policy"], venv, policy_kwargs=policy_kwargs, **rest)
+            assert model.policy is not None
+            venv.close()
 
 
 def inspect_params(cls) -> list[str]:
