@@ -144,7 +144,6 @@ class FiveLinkParams:
         return tuple(f.name for f in fields(cls))
 
 
-
 # The parameters as one flat float array (controllers.layout), a slot per field then gravity:
 # the compiled kernel reads p[P5.k], and the Python controller packs the same slots, so the
 # rules below are one code for both implementations.
