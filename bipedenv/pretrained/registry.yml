@@ -43,3 +43,20 @@ models:
       rate decaying linearly from 1e-4 to 0, seed 0 (the best of 5 seeds on the held-out set),
       1,001,472 steps, final model; held-out (200 episodes, seeds 2,000,000+): 76.5 % survive vs
       the reference's 35.0 %
+  push7-residual-ppo-robust:
+    env_id: BTSLIPWalkerPush-v0
+    env_kwargs:
+      action_mode: residual
+      residual_scale: 0.5
+      residual_cost_weight: 0.1
+      reference_in_loop: true
+      terrain_scan_points: 8
+      target_speed: 0.8
+    algo: ppo
+    mode: residual
+    path: push7-residual-ppo-robust
+    description: >-
+      7-link push recovery, the push7-residual-ppo recipe trained on larger pushes (8-50 N s,
+      the task's 8-30 N s here), seed 1, 2,000,896 steps, final model; held-out (200 episodes,
+      seeds 2,000,000+): 69.5 % survive vs the reference's 35.0 %; survives >= 1.5x the
+      reference's largest backward push at every gait phase
