@@ -68,7 +68,6 @@ def trace(env_id: str, spec: str, seed: int, phase: float, impulse: float,
     obs = env.reset(seed=int(seed))[0]
     stop = None if horizon is None else t_push + duration + horizon
     rows: list[dict[str, Any]] = []
-    since: list[float] = []
     prev: tuple[str, ...] | None = None
     longest, largest, k = 0.0, 0.0, 0
     physics = env.unwrapped.physics
@@ -80,27 +79,28 @@ def trace(env_id: str, spec: str, seed: int, phase: float, impulse: float,
         t = float(info["time"])
         phases = tuple(info.get("phases") or ())
         # each leg's clock restarts when its FSM phase changes
-        since = [t if prev is None or p != q else s0
-                 for p, q, s0 in zip(phases, prev or phases, since or [t] * len(phases),
-                                     strict=True)]
+        if prev is None:
+            since = [t] * len(phases)
+        else:
+            since = [t if p != q else s0 for p, q, s0 in zip(phases, prev, since, strict=True)]
         prev = phases
-        after = t >= t_push
-        if after:
+        if t >= t_push:
             largest = max(largest, float(np.abs(action).max()))
             longest = max([longest, *(t - s0 for s0 in since)])
-        if t >= t_push - 0.1 and k % every == 0:
-            rows.append({"time": t, "phases": list(phases),
-                         "x_velocity": float(info["x_velocity"]),
-                         "pitch": float(physics.pitch),
-                         # where each foot is against the hip, and whether it touches
-                         "foot_minus_hip_x": [
-                             float(physics.data.geom_xpos[g, 0].mean()
-                                   - physics.hip_position()[0]) for g in feet],
-                         "foot_contact": [bool(c) for c in np.asarray(
-                             info["foot_contacts"], dtype=bool).reshape(sides, -1).any(axis=1)],
-                         "max_abs_action": float(np.abs(action).max()),
-                         "push_active": bool(info["push_active"])})
         if t >= t_push - 0.1:
+            if k % every == 0:
+                hip_x = physics.hip_position()[0]
+                rows.append({"time": t, "phases": list(phases),
+                             "x_velocity": float(info["x_velocity"]),
+                             "pitch": float(physics.pitch),
+                             # where each foot is against the hip, and whether it touches
+                             "foot_minus_hip_x": [
+                                 float(physics.data.geom_xpos[g, 0].mean() - hip_x)
+                                 for g in feet],
+                             "foot_contact": [bool(c) for c in np.asarray(
+                                 info["foot_contacts"], dtype=bool).reshape(sides, -1).any(axis=1)],
+                             "max_abs_action": float(np.abs(action).max()),
+                             "push_active": bool(info["push_active"])})
             k += 1
         if terminated or truncated or (stop is not None and t >= stop - 1e-9):
             break
