@@ -36,7 +36,7 @@ import json
 import math
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -157,7 +157,8 @@ class PolicyRunner:
     """Plays episodes of one policy on one push task, ``batch`` envs at a time (one policy
     call per batch step)."""
 
-    def __init__(self, env_id: str, spec: str, batch: int = 16) -> None:
+    def __init__(self, env_id: str, spec: str, batch: int = 16,
+                 env_kwargs: Mapping[str, Any] | None = None) -> None:
         trained_id, trained = policy_env_kwargs(spec)
         if trained_id is not None and trained_id != env_id:
             raise ValueError(f"policy {spec} was trained on {trained_id}, not {env_id}: pass "
@@ -166,8 +167,10 @@ class PolicyRunner:
             raise ValueError(f"batch must be >= 1, got {batch}")
         self.env_id, self.spec, self.batch = env_id, spec, batch
         self.robot = robot_of(env_id)
-        # The run's own kwargs (action mode, terrain scan, ...), the task's random pushes off.
-        self.kwargs = {**trained, "push_rate": 0.0}
+        extra = _extra_kwargs(env_kwargs or {})
+        # The run's own kwargs (action mode, terrain scan, ...), then the caller's, the task's
+        # random pushes off.
+        self.kwargs = {**trained, **extra, "push_rate": 0.0}
         self._model: Policy | None = None
 
     def make_env(self, job: Job) -> Any:
@@ -287,9 +290,11 @@ class Grid:
 
 
 def measure(env_id: str, spec: str, grid: Grid, batch: int = 16,
-            label: str | None = None) -> dict[str, Any]:
-    """Unpushed rollouts (touchdowns) then every grid episode of one policy."""
-    runner = PolicyRunner(env_id, spec, batch)
+            label: str | None = None, env_kwargs: Mapping[str, Any] | None = None
+            ) -> dict[str, Any]:
+    """Unpushed rollouts (touchdowns) then every grid episode of one policy (its envs with
+    ``env_kwargs`` over the policy's own)."""
+    runner = PolicyRunner(env_id, spec, batch, env_kwargs)
     name = label or spec
     t0, cpu0 = time.perf_counter(), time.process_time()
     # With a horizon the unpushed rollout too stops early, after room for the step to push.
@@ -339,7 +344,8 @@ def measure(env_id: str, spec: str, grid: Grid, batch: int = 16,
                                    end_time=out.end_time)
                     episodes.append(rec)
     # CPU time too: on a shared machine it is the one-core cost, the wall time is not.
-    return {"label": name, "spec": spec, "wall_s": time.perf_counter() - t0,
+    return {"label": name, "spec": spec, "env_kwargs": dict(env_kwargs or {}),
+            "wall_s": time.perf_counter() - t0,
             "cpu_s": time.process_time() - cpu0,
             "baseline": baseline, "episodes": episodes}
 
@@ -474,6 +480,34 @@ def plot(result: dict[str, Any], summary: dict[str, Any], path: Path) -> None:
     plt.close(fig)
 
 
+def _extra_kwargs(kwargs: Mapping[str, Any]) -> dict[str, Any]:
+    """Env kwargs to lay over a policy's own: any but the grid's own push settings."""
+    fixed = sorted({"pushes", "push_rate"} & set(kwargs))
+    if fixed:
+        raise ValueError(f"env kwargs {fixed} are the grid's own (one push per episode, the "
+                         f"task's random pushes off); drop them")
+    return dict(kwargs)
+
+
+def env_kwargs_list(specs: Sequence[str], texts: Sequence[str] | None) -> list[dict[str, Any]]:
+    """Each policy's extra env kwargs from ``--env-kwargs`` (none, one for all, one each)."""
+    if not texts:
+        return [{} for _ in specs]
+    if len(texts) not in (1, len(specs)):
+        raise ValueError(f"--env-kwargs needs one JSON object for every policy or one per "
+                         f"policy ({len(specs)}), got {len(texts)}")
+    parsed = []
+    for text in texts:
+        try:
+            value = json.loads(text)
+        except json.JSONDecodeError as err:
+            raise ValueError(f"--env-kwargs {text!r} is not JSON: {err}") from err
+        if not isinstance(value, dict):
+            raise ValueError(f"--env-kwargs {text!r} must be a JSON object")
+        parsed.append(_extra_kwargs(value))
+    return parsed * len(specs) if len(parsed) == 1 else parsed
+
+
 def _labels(specs: Sequence[str], labels: Sequence[str] | None) -> list[str]:
     if labels:
         if len(labels) != len(specs):
@@ -526,6 +560,10 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     p.add_argument("--out", type=Path, help="figure path (default docs/figures/"
                    "push_robustness_<robot>.png; the JSON beside it, same name)")
     p.add_argument("--no-figure", action="store_true")
+    p.add_argument("--env-kwargs", nargs="+", metavar="JSON",
+                   help="env kwargs over each policy's own, as a JSON object: one for every "
+                        "policy or one per policy, e.g. '{}' '{\"reference_params\": "
+                        "{\"fsm\": {\"backward_steps\": true}}}'")
     args = p.parse_args(argv)
     if args.phases is not None and args.phases < 1:
         p.error(f"--phases must be >= 1, got {args.phases}")
@@ -549,6 +587,7 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
             p.error(f"policy {spec!r}: {err}")
     try:
         args.label_list = _labels(args.policies, args.labels)
+        args.kwargs_list = env_kwargs_list(args.policies, args.env_kwargs)
     except ValueError as err:
         p.error(str(err))
     return args
@@ -574,11 +613,12 @@ def main(argv: Sequence[str] | None = None) -> int:
                          f"{grid.duration} s is {max_force:.0f} N, above the env's 10 kN")
     result: dict[str, Any] = {"env_id": args.env_id, "robot": robot, "grid": asdict(grid),
                               "threshold": args.threshold, "policies": []}
-    for spec, label in zip(args.policies, args.label_list, strict=True):
+    for spec, label, extra in zip(args.policies, args.label_list, args.kwargs_list,
+                                  strict=True):
         print(f"{label} ({spec}): {len(grid.seeds)} seeds x {len(grid.directions)} "
               f"direction(s) x {len(grid.phases)} phases x {len(grid.impulses)} impulses",
               flush=True)
-        rec = measure(args.env_id, spec, grid, args.batch, label)
+        rec = measure(args.env_id, spec, grid, args.batch, label, extra)
         print(f"  {label}: {rec['wall_s']:.0f} s wall, {rec['cpu_s']:.0f} s CPU", flush=True)
         for b in rec["baseline"]:
             if b["window"] is None:

@@ -21,7 +21,7 @@ import argparse
 import importlib.util
 import json
 import sys
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -44,8 +44,10 @@ def _robustness() -> Any:
 
 def trace(env_id: str, spec: str, seed: int, phase: float, impulse: float,
           direction: str = "backward", duration: float = 0.2, start_after: float = 3.0,
-          horizon: float | None = None, every: int = 5) -> dict[str, Any]:
-    """The pushed episode's rows and summary (see the module docstring)."""
+          horizon: float | None = None, every: int = 5,
+          env_kwargs: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """The pushed episode's rows and summary (see the module docstring); ``env_kwargs`` over
+    the policy's own, as ``push_robustness --env-kwargs``."""
     pr = _robustness()
     if every < 1:
         raise ValueError(f"every must be >= 1, got {every!r}")
@@ -54,7 +56,7 @@ def trace(env_id: str, spec: str, seed: int, phase: float, impulse: float,
                          f"{list(pr.DIRECTIONS)}")
     if impulse <= 0:
         raise ValueError(f"impulse must be > 0 N s, got {impulse!r}")
-    runner = pr.PolicyRunner(env_id, spec, batch=1)
+    runner = pr.PolicyRunner(env_id, spec, batch=1, env_kwargs=env_kwargs)
     base = runner.run([pr.Job(seed, (), start_after + pr.BASELINE_MARGIN)])[0]
     window = pr.step_window(base.touchdowns, start_after)
     if window is None:
@@ -148,6 +150,9 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     p.add_argument("--horizon", type=float, help="stop this many s after the push ends")
     p.add_argument("--every", type=int, default=5, help="print every k-th policy step")
     p.add_argument("--json", type=Path, help="also write the trace here")
+    p.add_argument("--env-kwargs", metavar="JSON",
+                   help="env kwargs over the policy's own, a JSON object (push_robustness's "
+                        "--env-kwargs)")
     args = p.parse_args(argv)
     if not 0.0 <= args.phase < 1.0:
         p.error(f"--phase must be in [0, 1), got {args.phase}")
@@ -159,6 +164,11 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
         policy_env_kwargs(args.policy)
     except ValueError as err:
         p.error(f"policy {args.policy!r}: {err}")
+    try:
+        args.extra = pr.env_kwargs_list([args.policy], [args.env_kwargs] if args.env_kwargs
+                                        else None)[0]
+    except ValueError as err:
+        p.error(str(err))
     return args
 
 
@@ -168,7 +178,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     torch.set_num_threads(1)
     result = trace(args.env_id, args.policy, args.seed, args.phase, args.impulse,
-                   args.direction, args.duration, args.start_after, args.horizon, args.every)
+                   args.direction, args.duration, args.start_after, args.horizon, args.every,
+                   args.extra)
     print(format_trace(result))
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)

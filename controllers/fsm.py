@@ -62,6 +62,7 @@ __all__ = [
     "LegFSM",
     "Phase",
     "advance",
+    "ankle_ahead",
     "debounce",
     "five_link_touchdown",
     "five_link_trailing_ends",
@@ -142,6 +143,16 @@ def reset_state(phase: int, min_swing_time: float) -> tuple[bool, float]:
     is placed mid-stride by the caller)."""
     down = phase != PH_SWING and phase != PH_LIFT_OFF
     return down, (0.0 if down else min_swing_time)
+
+
+def ankle_ahead(ankle_x: float, hip_x: float, vx: float, backward_steps: bool) -> bool:
+    """The touchdown rule's "ankle ahead of the hip": in +x (SPEC §6: toe scuffs behind the hip
+    fake steps otherwise), or with ``backward_steps`` in the direction the robot moves, so that
+    a swing foot behind the hip may land while the centre of mass moves backwards (``vx < 0``,
+    m/s) and the robot can step back after a backward push."""
+    if backward_steps and vx < 0.0:
+        return ankle_x < hip_x
+    return ankle_x > hip_x
 
 
 def touchdown_ready(phase: int, foot: int, ankle_ahead: bool, swing_time: float,
@@ -293,7 +304,8 @@ class FSMParams:
     (toe scuffs right after lift-off are not steps). ``loading_timeout``: a foot that lands on a
     crest may never get flat; it counts as flat after this. ``max_trailing_time``: the trailing
     leg leaves double support after at most this (SPEC §6: 0.25 s). ``max_lift_off_time``: a
-    dragging toe stops blocking touchdown after this.
+    dragging toe stops blocking touchdown after this. ``backward_steps`` (not the default): a
+    touchdown behind the hip counts while the robot moves backwards (:func:`ankle_ahead`).
     """
 
     contact_on_time: float = 0.002
@@ -302,8 +314,12 @@ class FSMParams:
     loading_timeout: float = 0.15
     max_trailing_time: float = 0.25
     max_lift_off_time: float = 0.1
+    backward_steps: bool = False
 
     def __post_init__(self) -> None:
+        if not isinstance(self.backward_steps, bool):
+            raise ValueError(f"backward_steps must be True or False, got "
+                             f"{self.backward_steps!r}")
         for name in ("contact_on_time", "contact_off_time", "min_swing_time", "loading_timeout",
                      "max_trailing_time", "max_lift_off_time"):
             value = getattr(self, name)

@@ -43,6 +43,7 @@ from .fsm import (
     PH_STANCE,
     PH_SWING,
     advance,
+    ankle_ahead,
     debounce,
     five_link_touchdown,
     five_link_trailing_ends,
@@ -475,8 +476,9 @@ def seven_link_step(t: float, qpos: np.ndarray, qvel: np.ndarray, sensordata: np
                         sensordata[iv[b + L7_TOE_ADR]] > thr, on_steps, off_steps)
         iv[b + L7_FOOT] = foot_code(heel, toe)
         ready = touchdown_ready(iv[b + L7_PHASE], iv[b + L7_FOOT],
-                                geo[i * GEO_N + G_EX] > hip_x, fv[fl + S7_SWING_TIME],
-                                p[P7.min_swing_time])
+                                ankle_ahead(geo[i * GEO_N + G_EX], hip_x, vx,
+                                            p[P7.backward_steps] != 0.0),
+                                fv[fl + S7_SWING_TIME], p[P7.min_swing_time])
         if i == 0:
             ready0 = ready
         else:

@@ -16,7 +16,9 @@ exists in Python only, so ``mapping="osc"`` always uses it.
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
+from collections.abc import Mapping
 from types import ModuleType
 from typing import Any
 
@@ -30,7 +32,7 @@ from .laws import ControllerState
 from .mapping import MAPPINGS, check_mapping
 
 __all__ = ["IMPLEMENTATIONS", "MAPPINGS", "ROBOTS", "ReferenceController", "default_params",
-           "set_initial_state"]
+           "params_with", "set_initial_state"]
 
 # Alphabetical, not the registry's order: the order fast_bench and the reference benchmark's
 # --robot choices have always listed them in.
@@ -47,6 +49,31 @@ def _module(robot: str) -> ModuleType:
 def default_params(robot: str) -> Any:
     """The robot's default (thesis-based) parameter dataclass instance."""
     return getattr(_module(robot), robot_info(robot).params_class)()
+
+
+def params_with(robot: str, overrides: Mapping[str, Any]) -> Any:
+    """The robot's default parameters with the fields in ``overrides`` replaced (a nested
+    dataclass field, e.g. the 7-link's ``fsm``, by a mapping of its own fields), so that
+    parameters can be given as JSON: ``{"mu": 0.5, "fsm": {"backward_steps": true}}``. Each
+    dataclass checks its values; an unknown name raises ``ValueError`` listing the valid ones."""
+    return _replaced(default_params(robot), overrides, "reference_params")
+
+
+def _replaced(params: Any, overrides: Mapping[str, Any], where: str) -> Any:
+    if not isinstance(overrides, Mapping):
+        raise TypeError(f"{where} must be a mapping of field names to values, got "
+                        f"{overrides!r}")
+    names = [f.name for f in dataclasses.fields(params)]
+    changes: dict[str, Any] = {}
+    for key, value in overrides.items():
+        if key not in names:
+            raise ValueError(f"{where}: unknown field {key!r} of {type(params).__name__}; "
+                             f"valid: {names}")
+        current = getattr(params, key)
+        if dataclasses.is_dataclass(current) and not isinstance(value, type(current)):
+            value = _replaced(current, value, f"{where}.{key}")
+        changes[key] = value
+    return dataclasses.replace(params, **changes)
 
 
 def set_initial_state(model: mujoco.MjModel, data: mujoco.MjData, robot: str,

@@ -46,6 +46,7 @@ from .fsm import (
     FSMParams,
     GaitFSM,
     Phase,
+    ankle_ahead,
 )
 from .laws import (
     HALF_PI,
@@ -388,6 +389,7 @@ class SevenLinkController:
         pitch_rate = qvel.item(self.pitch_dof)
         sensors = self._sensors
         thr = p.touch_threshold
+        back = p.fsm.backward_steps
         # Double support ends when the trailing spring (its own rest length) is unloaded.
         f0 = spring_damper(p.k, p.k_d, left.rest, vl0.length, vl0.length_rate, False)
         f1 = spring_damper(p.k, p.k_d, right.rest, vl1.length, vl1.length_rate, False)
@@ -395,7 +397,7 @@ class SevenLinkController:
         fsm.update(
             (sensors.item(left.heel_adr) > thr, sensors.item(right.heel_adr) > thr),
             (sensors.item(left.toe_adr) > thr, sensors.item(right.toe_adr) > thr),
-            (vl0.end_x > hip_x, vl1.end_x > hip_x),
+            (ankle_ahead(vl0.end_x, hip_x, vx, back), ankle_ahead(vl1.end_x, hip_x, vx, back)),
             (com_x > site_xpos.item(3 * left.toe_site),
              com_x > site_xpos.item(3 * right.toe_site)),
             (f0, f1),

@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 from bipedenv.controllers.fast_controllers import FastFiveLinkController, FastSevenLinkController
 from bipedenv.controllers.five_link import FiveLinkParams
+from bipedenv.controllers.fsm import FSMParams, Phase
 from bipedenv.controllers.reference import (
     IMPLEMENTATIONS,
     ReferenceController,
@@ -219,3 +220,47 @@ def test_reset_copies_and_pickles_continue_identically(robot: str) -> None:
     set_initial_state(model, data, robot, np.random.default_rng(1))
     np.testing.assert_array_equal(controller(model, data), first)
     assert controller.state.stance is not None
+
+
+def _pushed_landings(backward_steps: bool) -> tuple[int, float]:
+    """3 s of the 7-link from the nominal gait, pushed backward with 42 N s at 1 s (the Python
+    controller drives, the fast one is called on the same data): how many of the Python
+    controller's touchdowns land with the ankle behind the hip, and the largest torque
+    difference between the two."""
+    params = SevenLinkParams(fsm=FSMParams(backward_steps=backward_steps))
+    model = build_model("seven_link").model
+    data = mujoco.MjData(model)
+    set_initial_state(model, data, "seven_link", np.random.default_rng(0))
+    py, fast = _pair(model, "seven_link", params)
+    impl = py.impl
+    trunk = model.body("trunk").id
+    prev = [leg.phase for leg in impl.fsm.legs]
+    behind, worst = 0, 0.0
+    for i in range(int(round(3.0 / model.opt.timestep))):
+        mujoco.mj_step1(model, data)
+        a = py(model, data).copy()
+        b = fast(model, data)
+        worst = max(worst, float(np.max(np.abs(a - b))))
+        hip_x = data.site_xpos[impl.hip_site, 0]
+        for k, leg in enumerate(impl.fsm.legs):
+            landed = prev[k] == Phase.SWING and leg.phase == Phase.LOADING
+            behind += landed and impl.legs[k].leg.end_x < hip_x
+            prev[k] = leg.phase
+        if i % 97 == 0:
+            _assert_same_state(py, fast)
+        data.xfrc_applied[trunk, 0] = -210.0 if 1.0 <= data.time < 1.2 else 0.0
+        data.ctrl[:] = a
+        mujoco.mj_step2(model, data)
+    _assert_same_state(py, fast)
+    return behind, worst
+
+
+def test_backward_steps_land_behind_the_hip_in_both_implementations() -> None:
+    """``FSMParams.backward_steps``: after a large backward push the swing foot lands behind the
+    hip (never by default: the ankle must be ahead of the hip), the fast kernel in step."""
+    behind, worst = _pushed_landings(backward_steps=True)
+    assert behind >= 1
+    assert worst < TOL
+    behind, worst = _pushed_landings(backward_steps=False)
+    assert behind == 0
+    assert worst < TOL

@@ -22,6 +22,7 @@ from bipedenv.controllers.fsm import (
     LegFSM,
     Phase,
     advance,
+    ankle_ahead,
     debounce,
     five_link_touchdown,
     five_link_trailing_ends,
@@ -258,3 +259,13 @@ def test_rules_on_codes() -> None:
     assert five_link_trailing_ends(10.0, False, 0.0, 0.25)
     assert five_link_trailing_ends(10.0, True, 0.3, 0.25)
     assert not five_link_trailing_ends(10.0, True, 0.1, 0.25)
+
+
+def test_ankle_ahead_follows_the_direction_of_travel_only_with_backward_steps() -> None:
+    # default: ahead means +x, whatever the velocity
+    assert ankle_ahead(0.1, 0.0, 0.5, False) and ankle_ahead(0.1, 0.0, -0.5, False)
+    assert not ankle_ahead(-0.1, 0.0, -0.5, False)
+    # backward steps: behind the hip counts while the robot moves backwards, and only then
+    assert ankle_ahead(-0.1, 0.0, -0.5, True) and not ankle_ahead(0.1, 0.0, -0.5, True)
+    assert ankle_ahead(0.1, 0.0, 0.5, True) and not ankle_ahead(-0.1, 0.0, 0.5, True)
+    assert ankle_ahead(0.1, 0.0, 0.0, True)  # standing still: the default rule

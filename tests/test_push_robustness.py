@@ -257,3 +257,24 @@ def test_the_scripts_take_a_shipped_model_by_name(capsys: pytest.CaptureFixture)
             sbs.main(argv)
         assert err.value.code == 2
         assert msg in capsys.readouterr().err
+
+
+def test_env_kwargs_one_for_all_or_one_per_policy(capsys: pytest.CaptureFixture) -> None:
+    back = '{"reference_params": {"fsm": {"backward_steps": true}}}'
+    assert pr.env_kwargs_list(["reference", "reference"], None) == [{}, {}]
+    assert pr.env_kwargs_list(["reference", "reference"], ["{}", back]) == [
+        {}, {"reference_params": {"fsm": {"backward_steps": True}}}]
+    assert pr.env_kwargs_list(["reference", "reference"], ['{"friction": 0.5}']) == [
+        {"friction": 0.5}, {"friction": 0.5}]
+    for texts, match in ((["{}", "{}", "{}"], "one per policy"), (["[1]"], "a JSON object"),
+                         (["{x"], "is not JSON"), (['{"push_rate": 1.0}'], "the grid's own")):
+        with pytest.raises(ValueError, match=match):
+            pr.env_kwargs_list(["reference", "reference"], texts)
+    with pytest.raises(SystemExit):
+        pr.parse_args(["--env-id", "BTSLIPWalker5LinkPush-v0", "--env-kwargs", "{x"])
+    assert "is not JSON" in capsys.readouterr().err
+    # recorded with each policy, on the env the runner makes
+    runner = pr.PolicyRunner("BTSLIPWalker5LinkPush-v0", "reference", 1, {"friction": 0.5})
+    env = runner.make_env(pr.Job(pr.SEED0, ()))
+    assert env.unwrapped.biped.friction == 0.5
+    env.close()

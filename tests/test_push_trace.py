@@ -71,3 +71,20 @@ def test_bad_input_names_the_value() -> None:
         pt.trace(ENV5, "reference", pr.SEED0, 1.0, 2.0, horizon=0.5)
     with pytest.raises(SystemExit):
         pt.parse_args(["--env-id", ENV5, "--phase", "0.5", "--impulse", "-1"])
+
+
+def test_env_kwargs_reach_the_env_backward_steps_survive_a_mid_step_push() -> None:
+    """The 7-link reference falls to 42 N s backward at mid-step (docs/results.md's trace); with
+    the controller's ``backward_steps`` (``--env-kwargs``) it steps back and walks on
+    backwards instead of falling, the episode identical up to the push."""
+    env7, back = "BTSLIPWalkerPush-v0", {"reference_params": {"fsm": {"backward_steps": True}}}
+    default = pt.trace(env7, "reference", pr.SEED0, 0.5, 42.0, horizon=2.0, every=10)
+    stepped = pt.trace(env7, "reference", pr.SEED0, 0.5, 42.0, horizon=2.0, every=10,
+                       env_kwargs=back)
+    assert not default["survived"] and default["fall"] == "trunk_pitch"
+    assert stepped["survived"]
+    assert stepped["push_time"] == default["push_time"]
+    assert stepped["rows"][0] == default["rows"][0]
+    assert stepped["rows"][-1]["x_velocity"] < 0.0  # walking backwards, not recovered forwards
+    with pytest.raises(ValueError, match=r"\['pushes'\] are the grid's own"):
+        pt.trace(env7, "reference", pr.SEED0, 0.5, 42.0, env_kwargs={"pushes": []})

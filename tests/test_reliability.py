@@ -15,6 +15,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import pytest
+from bipedenv.controllers.fsm import FSMParams
 from bipedenv.controllers.seven_link import SevenLinkParams
 
 import bipedenv  # noqa: F401  (registers the ids)
@@ -296,9 +297,15 @@ def test_a_tiny_push_rate_resets_and_never_pushes() -> None:
     ({"robot": ["seven_link"]}, "unknown robot"),
     ({"mapping": np.array(["jt", "osc"])}, "unknown mapping"),
     ({"camera_name": 0}, "camera_name must be"),
-    ({"reference_params": "x"}, "reference_params must be None or a SevenLinkParams"),
+    ({"reference_params": "x"}, "reference_params must be None, a SevenLinkParams"),
     ({"robot": "five_link", "reference_params": SevenLinkParams()},
-     "reference_params must be None or a FiveLinkParams"),
+     "reference_params must be None, a FiveLinkParams"),
+    ({"reference_params": {"nope": 1.0}},
+     r"reference_params: unknown field 'nope' of SevenLinkParams; valid: \['k', "),
+    ({"reference_params": {"fsm": 3}}, "reference_params.fsm must be a mapping"),
+    ({"reference_params": {"fsm": {"backward_steps": 1}}},
+     "backward_steps must be True or False, got 1"),
+    ({"reference_params": {"mu": 2.0}}, r"mu must be in \[0, 1\], got 2.0"),
 ])
 def test_wrong_types_raise_naming_the_argument(kwargs: dict, match: str) -> None:
     with pytest.raises((TypeError, ValueError), match=match):
@@ -393,3 +400,13 @@ def test_a_non_string_render_mode_gets_the_envs_error_through_gymnasium_make(
     modes let a non-string through to the env's own check."""
     with pytest.raises(ValueError, match="render_mode"):
         gym.make("BTSLIPWalker-v0", render_mode=render_mode)
+
+
+def test_reference_params_as_a_dict_override_the_defaults() -> None:
+    """JSON-friendly ``reference_params``: field overrides, a nested dataclass by a dict of its
+    own, equal to the dataclass given whole; copies keep them."""
+    env = BTSLIPWalkerEnv(reference_params={"mu": 0.5, "fsm": {"backward_steps": True}})
+    want = SevenLinkParams(mu=0.5, fsm=FSMParams(backward_steps=True))
+    assert env._reference.controller.params == want
+    assert copy.deepcopy(env)._reference.controller.params == want
+    env.close()

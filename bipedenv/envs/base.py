@@ -13,7 +13,7 @@ import math
 import os
 import sys
 import threading
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from importlib import resources
 from typing import Any
 
@@ -26,7 +26,7 @@ from bipedenv import rewards
 from bipedenv.controllers.fast_controllers import COMMANDS
 from bipedenv.controllers.kernels import add_clip
 from bipedenv.controllers.mapping import MAPPINGS
-from bipedenv.controllers.reference import default_params
+from bipedenv.controllers.reference import default_params, params_with
 from bipedenv.envs.pushes import Push, PushGenerator, as_schedule
 from bipedenv.envs.reference import ACTION_MODES, REFERENCE_MODES, Reference, phase_names
 from bipedenv.models import MAX_FRICTION, ROBOTS, TERRAIN_NAME, BipedModel, build_model
@@ -284,10 +284,13 @@ class BipedEnv(MujocoEnv, utils.EzPickle):
                                    high=MAX_EXTENT)
         _choice("mapping", mapping, MAPPINGS)
         params_type = type(default_params(self._robot))
+        if isinstance(reference_params, Mapping):  # JSON: field overrides of the defaults
+            reference_params = params_with(self._robot, reference_params)
         if reference_params is not None and not isinstance(reference_params, params_type):
             raise ArgumentTypeError(
-                f"reference_params must be None or a {params_type.__name__} (the {robot} "
-                f"controller's parameters), got {reference_params!r}")
+                f"reference_params must be None, a {params_type.__name__} (the {robot} "
+                f"controller's parameters) or a mapping of its fields to override, got "
+                f"{reference_params!r}")
         self._pushes = PushGenerator(
             as_schedule(pushes), push_rate, push_magnitude_range,
             push_duration, push_body, push_start, push_impulse_range, push_end, push_direction,

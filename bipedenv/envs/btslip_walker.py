@@ -168,7 +168,11 @@ class BTSLIPWalkerEnv(BipedEnv):
       [True].
     - ``terrain_x_max`` [38.0] m: where the ground ends (2 to 2000 m; the 5 mm heightfield
       grows with it, 8001 columns by default, 0.4 M at 2000 m).
-    - ``reference_params`` [None: the robot's defaults], ``mapping`` ["jt"] or ``"osc"``.
+    - ``reference_params`` [None: the robot's defaults]: the controller's parameter dataclass,
+      or a dict of its fields to override (JSON-friendly; a nested dataclass such as the
+      7-link's ``fsm`` by a dict of its own), e.g. ``{"fsm": {"backward_steps": True}}`` lets
+      the 7-link step backwards (``controllers.fsm.ankle_ahead``); ``mapping`` ["jt"] or
+      ``"osc"``.
     - ``reference_in_loop`` [None: True in residual mode, False in torque mode]: run the
       reference controller at every physics step; in torque mode True observes its FSM phases,
       fills ``info["phases"]`` and ``info["reference_torques"]`` (otherwise ``()`` and zeros) and
