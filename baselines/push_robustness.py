@@ -44,6 +44,7 @@ from typing import Any
 import numpy as np
 
 import bipedenv
+from bipedenv.argtypes import json_kwargs
 from bipedenv.envs.pushes import Push
 from bipedenv.envs.reference import PHASES
 from bipedenv.evaluation import REFERENCE, Policy, load_policy, make_env, policy_env_kwargs
@@ -167,7 +168,7 @@ class PolicyRunner:
             raise ValueError(f"batch must be >= 1, got {batch}")
         self.env_id, self.spec, self.batch = env_id, spec, batch
         self.robot = robot_of(env_id)
-        extra = _extra_kwargs(env_kwargs or {})
+        extra = extra_env_kwargs(env_kwargs or {})
         # The run's own kwargs (action mode, terrain scan, ...), then the caller's, the task's
         # random pushes off.
         self.kwargs = {**trained, **extra, "push_rate": 0.0}
@@ -480,7 +481,7 @@ def plot(result: dict[str, Any], summary: dict[str, Any], path: Path) -> None:
     plt.close(fig)
 
 
-def _extra_kwargs(kwargs: Mapping[str, Any]) -> dict[str, Any]:
+def extra_env_kwargs(kwargs: Mapping[str, Any]) -> dict[str, Any]:
     """Env kwargs to lay over a policy's own: any but the grid's own push settings."""
     fixed = sorted({"pushes", "push_rate"} & set(kwargs))
     if fixed:
@@ -496,15 +497,7 @@ def env_kwargs_list(specs: Sequence[str], texts: Sequence[str] | None) -> list[d
     if len(texts) not in (1, len(specs)):
         raise ValueError(f"--env-kwargs needs one JSON object for every policy or one per "
                          f"policy ({len(specs)}), got {len(texts)}")
-    parsed = []
-    for text in texts:
-        try:
-            value = json.loads(text)
-        except json.JSONDecodeError as err:
-            raise ValueError(f"--env-kwargs {text!r} is not JSON: {err}") from err
-        if not isinstance(value, dict):
-            raise ValueError(f"--env-kwargs {text!r} must be a JSON object")
-        parsed.append(_extra_kwargs(value))
+    parsed = [extra_env_kwargs(json_kwargs(text)) for text in texts]
     return parsed * len(specs) if len(parsed) == 1 else parsed
 
 

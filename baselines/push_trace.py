@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from bipedenv.argtypes import json_kwargs
 from bipedenv.evaluation import REFERENCE, load_policy, policy_env_kwargs
 
 
@@ -165,8 +166,7 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     except ValueError as err:
         p.error(f"policy {args.policy!r}: {err}")
     try:
-        args.extra = pr.env_kwargs_list([args.policy], [args.env_kwargs] if args.env_kwargs
-                                        else None)[0]
+        args.extra = pr.extra_env_kwargs(json_kwargs(args.env_kwargs))
     except ValueError as err:
         p.error(str(err))
     return args

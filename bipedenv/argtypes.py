@@ -8,10 +8,12 @@ before any work starts instead of failing late with a traceback.
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 __all__ = [
     "MAX_SEED",
@@ -19,6 +21,7 @@ __all__ = [
     "finite_float",
     "float_in",
     "int_in",
+    "json_kwargs",
     "nonnegative_float",
     "nonnegative_int",
     "one_line",
@@ -155,3 +158,19 @@ def existing_file(path: Path, option: str) -> Path:
     if not os.access(path, os.R_OK):
         raise ValueError(f"{option}: {path} is not readable")
     return path
+
+
+def json_kwargs(text: str | None) -> dict[str, Any]:
+    """``--env-kwargs``: a JSON object of env kwargs (empty or None: none)."""
+    if not text:
+        return {}
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as err:
+        raise ValueError(f"--env-kwargs must be a JSON object, got {text!r}: {err}") from err
+    if not isinstance(value, dict):
+        raise ValueError(f"--env-kwargs must be a JSON object, got {text!r}")
+    if not isinstance(value.get("terrain_kwargs", {}), dict | None):
+        raise ValueError("--env-kwargs: terrain_kwargs must be a JSON object, got "
+                         f"{json.dumps(value['terrain_kwargs'])}")
+    return value

@@ -68,21 +68,6 @@ def _models_demo(out: Path) -> int:
     return 0
 
 
-def _json_kwargs(text: str | None) -> dict[str, Any]:
-    if not text:
-        return {}
-    try:
-        value = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise ValueError(f"--env-kwargs must be a JSON object, got {text!r}: {err}") from err
-    if not isinstance(value, dict):
-        raise ValueError(f"--env-kwargs must be a JSON object, got {text!r}")
-    if not isinstance(value.get("terrain_kwargs", {}), dict | None):
-        raise ValueError("--env-kwargs: terrain_kwargs must be a JSON object, got "
-                         f"{json.dumps(value['terrain_kwargs'])}")
-    return value
-
-
 def _env_parameters() -> list[str]:
     from bipedenv.envs.base import BipedEnv
 
@@ -246,7 +231,7 @@ def _print_summary(label: str, summary: Any) -> None:
 def _cmd_eval(args: argparse.Namespace) -> int:
     from bipedenv.evaluation import evaluate, summarize
 
-    env_id, kwargs = _env_for(args.policy, args.env_id, _json_kwargs(args.env_kwargs))
+    env_id, kwargs = _env_for(args.policy, args.env_id, argtypes.json_kwargs(args.env_kwargs))
     if args.seed + args.episodes - 1 > argtypes.MAX_SEED:
         raise ValueError(f"--seed + --episodes - 1 must be <= {argtypes.MAX_SEED}")
     if args.out is not None:
@@ -276,7 +261,7 @@ def _cmd_eval(args: argparse.Namespace) -> int:
 
 def _cmd_video(args: argparse.Namespace) -> int:
     probe_file(args.out, "--out", VIDEO_SUFFIXES)
-    env_id, kwargs = _env_for(args.policy, args.env_id, _json_kwargs(args.env_kwargs))
+    env_id, kwargs = _env_for(args.policy, args.env_id, argtypes.json_kwargs(args.env_kwargs))
     steps = int(round(args.seconds * 100)) if args.max_steps is None else args.max_steps
     render = {"render_mode": "rgb_array", "width": args.width, "height": args.height}
     _preflight(args.policy, env_id, kwargs, steps, args.seed, render=render)

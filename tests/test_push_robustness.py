@@ -267,12 +267,13 @@ def test_env_kwargs_one_for_all_or_one_per_policy(capsys: pytest.CaptureFixture)
     assert pr.env_kwargs_list(["reference", "reference"], ['{"friction": 0.5}']) == [
         {"friction": 0.5}, {"friction": 0.5}]
     for texts, match in ((["{}", "{}", "{}"], "one per policy"), (["[1]"], "a JSON object"),
-                         (["{x"], "is not JSON"), (['{"push_rate": 1.0}'], "the grid's own")):
+                         (["{x"], "must be a JSON object, got '{x'"),
+                         (['{"push_rate": 1.0}'], "the grid's own")):
         with pytest.raises(ValueError, match=match):
             pr.env_kwargs_list(["reference", "reference"], texts)
     with pytest.raises(SystemExit):
         pr.parse_args(["--env-id", "BTSLIPWalker5LinkPush-v0", "--env-kwargs", "{x"])
-    assert "is not JSON" in capsys.readouterr().err
+    assert "--env-kwargs must be a JSON object, got '{x'" in capsys.readouterr().err
     # recorded with each policy, on the env the runner makes
     runner = pr.PolicyRunner("BTSLIPWalker5LinkPush-v0", "reference", 1, {"friction": 0.5})
     env = runner.make_env(pr.Job(pr.SEED0, ()))
