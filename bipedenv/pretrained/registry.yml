@@ -61,3 +61,23 @@ models:
       seeds 2,000,000+): 69.5 % survive vs the reference's 35.0 %; survives >= 1.5x the
       reference's largest backward push at every gait phase on the robustness grid's terrain
       seeds 4,000,000-4,000,001 (at 5 of 8 phases on seeds 4,000,002-4,000,003)
+  push7-residual-ppo-backward-steps:
+    env_id: BTSLIPWalkerPush-v0
+    env_kwargs:
+      action_mode: residual
+      residual_scale: 0.5
+      residual_cost_weight: 0.1
+      reference_in_loop: true
+      terrain_scan_points: 8
+      target_speed: 0.8
+      reference_params:
+        fsm:
+          backward_steps: true
+    algo: ppo
+    mode: residual
+    path: push7-residual-ppo-backward-steps
+    description: >-
+      7-link push recovery, the push7-residual-ppo recipe on the reference with the opt-in
+      backward step (FSMParams.backward_steps), seed 0 (the arm's first run, not picked on the
+      held-out set), 1,001,472 steps, final model; held-out (200 episodes, seeds 2,000,000+):
+      91.0 % survive vs the default reference's 35.0 % (44.0 % with backward steps alone)
