@@ -9,17 +9,19 @@ The controller cases drive :class:`ReferenceController` ("python" and "fast", th
 variants that take the laws' other branches) directly, with random torques on top, and hash
 the controls and every logged internal.
 
-The hashes in ``tests/data/trajectory_hashes.json`` were recorded at the commit before the
-refactor. Float arithmetic is only reproducible on the same platform (CPU features, libm,
-MuJoCo build), so a canary (passive MuJoCo steps, no controller) is recorded with them: where
-the canary differs the test skips instead of failing. Re-record (only for an intended change of
-behaviour, and say so in the commit) with ``python tests/test_trajectory_regression.py
---record``.
+The hashes in ``tests/data/trajectory_hashes.json`` are kept per platform: float arithmetic
+is only reproducible on the same platform (CPU features, libm, MuJoCo build), so each set is
+filed under its platform's canary (``platform_canary.py``: passive MuJoCo steps, no
+controller). The first set was recorded at the commit before the refactor; a later platform's
+set was recorded on code whose hashes matched that first set on the first platform. On a
+platform with no set the test skips instead of failing. Record this platform's set (for a new
+platform, or for an intended change of behaviour, saying so in the commit) with ``python
+tests/test_trajectory_regression.py --record``; an intended change must re-record every
+platform's set or drop the ones it cannot.
 """
 
 from __future__ import annotations
 
-import hashlib
 import json
 import sys
 from dataclasses import fields, replace
@@ -33,6 +35,7 @@ import pytest
 from bipedenv.controllers.five_link import FiveLinkParams
 from bipedenv.controllers.reference import ReferenceController, set_initial_state
 from bipedenv.controllers.seven_link import SevenLinkParams
+from platform_canary import Hash, platform_canary
 
 import bipedenv  # noqa: F401  (registers the env ids)
 from bipedenv import ENV_IDS
@@ -77,31 +80,11 @@ for _robot, _variants in PARAMS.items():
         CONTROLLER_CASES.append((f"{_robot}:{_impl}:thesis-terrain", _robot, None, True, _impl))
 
 
-class _Hash:
-    def __init__(self) -> None:
-        self._h = hashlib.sha256()
-
-    def add(self, value: Any) -> None:
-        if isinstance(value, str):
-            self._h.update(b"s" + value.encode())
-        elif isinstance(value, np.ndarray):
-            self._h.update(np.ascontiguousarray(value).tobytes())
-        elif isinstance(value, bool | np.bool_):
-            self._h.update(b"T" if value else b"F")
-        elif value is None:
-            self._h.update(b"N")
-        else:
-            self._h.update(np.float64(value).tobytes())
-
-    def hexdigest(self) -> str:
-        return self._h.hexdigest()
-
-
 def run_env_case(env_id: str, kwargs: dict[str, Any], steps: int = ENV_STEPS) -> str:
     env = gym.make(env_id, **kwargs)
     try:
         rng = np.random.default_rng(1234)
-        h = _Hash()
+        h = Hash()
         obs, _ = env.reset(seed=7)
         h.add(obs)
         shape = env.action_space.shape
@@ -123,7 +106,7 @@ def run_env_case(env_id: str, kwargs: dict[str, Any], steps: int = ENV_STEPS) ->
         env.close()
 
 
-def _add_state(h: _Hash, state: Any) -> None:
+def _add_state(h: Hash, state: Any) -> None:
     for f in fields(state):
         value = getattr(state, f.name)
         if f.name == "legs":
@@ -147,7 +130,7 @@ def run_controller_case(robot: str, params: Any, rough: bool, implementation: st
     controller = ReferenceController(model, robot, params, implementation=implementation)
     assert controller.implementation == implementation
     rng = np.random.default_rng(5)
-    h = _Hash()
+    h = Hash()
     for i in range(steps):
         mujoco.mj_step1(model, data)
         ctrl = controller(model, data)
@@ -161,27 +144,8 @@ def run_controller_case(robot: str, params: Any, rough: bool, implementation: st
     return h.hexdigest()
 
 
-def platform_canary() -> str:
-    """Passive MuJoCo steps of both robots (random controls, no controller): the platform's
-    arithmetic, which the recorded hashes depend on."""
-    h = _Hash()
-    rng = np.random.default_rng(0)
-    for robot in ("five_link", "seven_link"):
-        model = build_model(robot, thesis_terrain(robot)).model
-        data = mujoco.MjData(model)
-        set_initial_state(model, data, robot, np.random.default_rng(1))
-        for _ in range(300):
-            data.ctrl[:] = 5.0 * rng.standard_normal(model.nu)
-            mujoco.mj_step(model, data)
-        h.add(data.qpos)
-        h.add(data.qvel)
-        h.add(float(np.sin(data.qpos).sum() + np.arctan2(data.qvel, 1.0 + data.qpos[:1]).sum()))
-    return h.hexdigest()
-
-
 def record() -> dict[str, Any]:
     return {
-        "canary": platform_canary(),
         "env": {name: run_env_case(env_id, kw, OSC_STEPS if kw.get("mapping") == "osc"
                                    else ENV_STEPS) for name, env_id, kw in ENV_CASES},
         "controller": {name: run_controller_case(robot, params, rough, impl)
@@ -189,12 +153,16 @@ def record() -> dict[str, Any]:
     }
 
 
+def stored_platforms() -> dict[str, dict[str, Any]]:
+    return json.loads(DATA.read_text())["platforms"]
+
+
 @pytest.fixture(scope="module")
 def recorded() -> dict[str, Any]:
-    stored = json.loads(DATA.read_text())
-    if stored["canary"] != platform_canary():
-        pytest.skip("this platform's float arithmetic differs from the recording's (canary "
-                    "hash): the trajectory hashes do not apply here")
+    stored = stored_platforms().get(platform_canary())
+    if stored is None:
+        pytest.skip("no trajectory hashes recorded for this platform's float arithmetic "
+                    "(canary hash): record them with --record on unchanged code")
     return stored
 
 
@@ -215,12 +183,17 @@ def test_controller_outputs_are_bit_identical(recorded: dict[str, Any], name: st
 
 def test_every_registered_id_is_covered() -> None:
     assert set(ENV_IDS) <= {env_id for _, env_id, _ in ENV_CASES}
-    assert set(json.loads(DATA.read_text())["env"]) == {c[0] for c in ENV_CASES}
+    assert stored_platforms(), "no platform's hashes are recorded"
+    for stored in stored_platforms().values():
+        assert set(stored["env"]) == {c[0] for c in ENV_CASES}
+        assert set(stored["controller"]) == {c[0] for c in CONTROLLER_CASES}
 
 
 if __name__ == "__main__":
     if sys.argv[1:] != ["--record"]:
         sys.exit("usage: python tests/test_trajectory_regression.py --record")
+    platforms = stored_platforms() if DATA.exists() else {}
+    platforms[platform_canary()] = record()
     DATA.parent.mkdir(exist_ok=True)
-    DATA.write_text(json.dumps(record(), indent=1, sort_keys=True) + "\n")
-    print(f"wrote {DATA}")
+    DATA.write_text(json.dumps({"platforms": platforms}, indent=1, sort_keys=True) + "\n")
+    print(f"wrote this platform's hashes to {DATA} ({len(platforms)} platform(s))")
