@@ -60,7 +60,8 @@ models:
       the task's 8-30 N s here), seed 1, 2,000,896 steps, final model; held-out (200 episodes,
       seeds 2,000,000+): 69.5 % survive vs the reference's 35.0 %; survives >= 1.5x the
       reference's largest backward push at every gait phase on the robustness grid's terrain
-      seeds 4,000,000-4,000,001 (at 5 of 8 phases on seeds 4,000,002-4,000,003)
+      seeds 4,000,000-4,000,001 (at 5 of 8 phases on seeds 4,000,002-4,000,003), on the CPU it
+      was measured on; on an AMD EPYC 71.0 % and 6 (5) of 8 phases
   push7-residual-ppo-backward-steps:
     env_id: BTSLIPWalkerPush-v0
     env_kwargs:
