@@ -1,13 +1,15 @@
 """The platform's float arithmetic, as one hash (shared by the bit-for-bit regression tests).
 
 Float results are only reproducible on the same platform (CPU features, libm, MuJoCo build):
-the same code gives trajectories that differ in the 9th digit on another CPU, and a walking
-robot's chaos grows that to centimetres within seconds. Records that hold bit-exact floats are
-therefore keyed by :func:`platform_canary`, passive MuJoCo steps with no controller.
+numpy and torch pick their vector kernels by CPU, so the same code gives observations and
+policy outputs that differ in about the 9th digit on another CPU, and a walking robot's chaos
+grows that to centimetres within seconds. Records that hold bit-exact floats are therefore
+keyed by :func:`platform_canary` (passive MuJoCo steps and numpy's vectorised libm).
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
 from typing import Any
 
@@ -41,6 +43,7 @@ class Hash:
         return self._h.hexdigest()
 
 
+@functools.cache  # one per process: several test modules key their records by it
 def platform_canary() -> str:
     """Passive MuJoCo steps of both robots (random controls, no controller) and a few libm
     calls: the platform's arithmetic, which bit-exact records depend on."""

@@ -66,6 +66,12 @@ HELD_OUT = {
 CROSS_PLATFORM_RTOL = 0.02
 
 
+def assert_same_episodes(got: list[tuple], expected: list[tuple], rtol: float) -> None:
+    """Same lengths and falls; distances and returns within ``rtol``."""
+    assert [g[:2] for g in got] == [e[:2] for e in expected]
+    np.testing.assert_allclose([g[2:] for g in got], [e[2:] for e in expected], rtol=rtol)
+
+
 def test_every_shipped_model_has_its_regression_episodes() -> None:
     assert SHIPPED, "the registry ships no model"
     for record in HELD_OUT.values():
@@ -97,18 +103,14 @@ def test_shipped_model_evaluates_as_when_it_was_measured(
     # against every other platform's arithmetic: the same episodes, to within chaos's growth
     for platform, expected in HELD_OUT.items():
         if platform != here:
-            assert [g[:2] for g in got] == [e[:2] for e in expected[name]]
-            np.testing.assert_allclose([g[2:] for g in got], [e[2:] for e in expected[name]],
-                                       rtol=CROSS_PLATFORM_RTOL)
+            assert_same_episodes(got, expected[name], CROSS_PLATFORM_RTOL)
 
 
 def test_platform_records_agree_to_the_cross_platform_tolerance() -> None:
     # the tolerance used on unrecorded platforms must hold between the recorded ones
     old, new = HELD_OUT[OLD_PLATFORM], HELD_OUT[AMD_EPYC]
     for name in SHIPPED:
-        assert [e[:2] for e in old[name]] == [e[:2] for e in new[name]]
-        np.testing.assert_allclose([e[2:] for e in new[name]], [e[2:] for e in old[name]],
-                                   rtol=CROSS_PLATFORM_RTOL / 4)
+        assert_same_episodes(new[name], old[name], CROSS_PLATFORM_RTOL / 4)
 
 
 def test_algorithm_is_read_from_a_bare_model_zip(tmp_path) -> None:
