@@ -1,13 +1,13 @@
-"""A native batched vector env: N bipeds in one process, stepped by a pool of threads.
+"""A native batched vector env: N bipeds in one process, stepped by a team of threads.
 
 ``gymnasium.make_vec("BTSLIPWalker-v0", num_envs=N)`` (every registered id; the default
 vectorization mode of these ids is ``"vector_entry_point"``) returns a :class:`BipedVectorEnv`.
 Each sub-env is the single env (:class:`bipedenv.envs.BTSLIPWalkerEnv`) built with the same
 kwargs; a policy step of a sub-env is one compiled call that releases the GIL for the whole step
 (:mod:`bipedenv.batchstep`: physics, controller, contact scan, fall check, reward, observation
-and the info's numbers, written into the batch's arrays), so ``num_threads`` worker threads,
-each taking the next env not yet stepped, overlap nearly all of it; the info is assembled from
-those arrays. ``compiled_step=False`` steps every sub-env through its own ``step`` instead (the
+and the info's numbers, written into the batch's arrays), so ``num_threads`` threads (the
+calling thread and ``num_threads - 1`` workers, :class:`bipedenv.team.Team`), each taking the
+next env not yet stepped, overlap nearly all of it; the info is assembled from those arrays. ``compiled_step=False`` steps every sub-env through its own ``step`` instead (the
 physics loop alone without the GIL, :mod:`bipedenv.steploop`): the same results, slower on
 several threads. A sub-env the compiled step cannot reproduce (the Python controller loop of
 ``mapping="osc"``, ``render_mode="human"``) is stepped by its own ``step`` either way. The
@@ -41,7 +41,6 @@ from __future__ import annotations
 import itertools
 import os
 from collections.abc import Iterable, Sequence
-from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import gymnasium as gym
@@ -51,6 +50,7 @@ from gymnasium.vector.utils import batch_space
 
 from bipedenv import batchstep
 from bipedenv.envs.btslip_walker import BTSLIPWalkerEnv
+from bipedenv.team import Team
 
 __all__ = ["BipedVectorEnv", "SB3VecEnv", "default_threads"]
 
@@ -166,8 +166,7 @@ class BipedVectorEnv(VectorEnv):
         # compiled step does not write them): synced before anyone reaches into the env.
         self._stale = [False] * n
         self.max_episode_steps = self._max_episode_steps  # the compiled steps apply it
-        self._pool = (ThreadPoolExecutor(self.num_threads, thread_name_prefix="bipedenv")
-                      if self.num_threads > 1 else None)
+        self._pool = Team(self.num_threads) if self.num_threads > 1 else None
         self._has_reset = False
         self.closed = False
         self._np_random = None
@@ -189,8 +188,8 @@ class BipedVectorEnv(VectorEnv):
     def _run(self, work: Any, *args: Any) -> None:
         """``work(indices, *args)`` over all envs; exceptions re-raised here.
 
-        With a pool, each thread takes the next env index from a shared counter until none is
-        left (not a fixed slice each): a thread whose envs ran short (a walking robot is
+        With a team (the caller and its workers), each thread takes the next env index from a
+        shared counter until none is left (not a fixed slice each): a thread whose envs ran short (a walking robot is
         cheaper than a fallen one, a reset dearer than a step) takes over the rest instead
         of idling at the end of the batch step. Which thread steps an env changes nothing
         in it."""
@@ -199,11 +198,7 @@ class BipedVectorEnv(VectorEnv):
             return
         # next() on a shared itertools.count is atomic under the GIL
         indices = _Indices(self.num_envs)
-        futures = [self._pool.submit(work, indices, *args) for _ in range(self.num_threads)]
-        errors = [f.exception() for f in futures]
-        for err in errors:
-            if err is not None:
-                raise err
+        self._pool.run(lambda: work(indices, *args))
 
     def _step_slice(self, indices: Iterable[int], actions: np.ndarray, act64: np.ndarray,
                     mode: AutoresetMode) -> None:
@@ -444,7 +439,7 @@ class BipedVectorEnv(VectorEnv):
 
     def close_extras(self, **kwargs: Any) -> None:
         if self._pool is not None:
-            self._pool.shutdown(wait=True)
+            self._pool.close()
         for env in self.envs:
             env.close()
 

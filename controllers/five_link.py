@@ -55,7 +55,14 @@ from .laws import (
     vbla_touchdown_angle,
 )
 from .layout import kernel_layout, pack
-from .legs import VirtualLeg, actuator_of, hold_point_still, leg_ik, set_root_swing_rates
+from .legs import (
+    VirtualLeg,
+    actuator_of,
+    hold_point_still,
+    leg_ik,
+    model_names,
+    set_root_swing_rates,
+)
 from .mapping import OperationalSpaceMapping, check_mapping
 
 __all__ = ["KERNEL_RULES", "P5", "FiveLinkController", "FiveLinkParams", "set_initial_state"]
@@ -482,30 +489,26 @@ def set_initial_state(model: mujoco.MjModel, data: mujoco.MjData, rng: np.random
     swing_knee_rate = float(rng.normal(0.0, dist.swing_rate_std))
 
     mujoco.mj_resetData(model, data)
-    femur = _link_length(model, f"{stance}_shin")
-    foot_geom = model.geom(f"{stance}_foot")
-    radius = float(foot_geom.size[0])
+    names = model_names(model)
+    adr = names.qpos
+    femur = float(np.linalg.norm(model.body_pos[names.body[f"{stance}_shin"]]))
+    radius = float(model.geom_size[names.geom[f"{stance}_foot"], 0])
     qpos = data.qpos
     # The root slide joints are offsets from the trunk body's position in the MJCF.
-    body = model.body("trunk").pos
-    qpos[model.joint("rootx").qposadr[0]] = -float(body[0])
+    body = model.body_pos[names.body["trunk"]]
+    qpos[adr["rootx"]] = -float(body[0])
     hip_z = ground_height + radius + l_st * math.cos(psi_st)
-    qpos[model.joint("rootz").qposadr[0]] = hip_z - float(body[2])
-    qpos[model.joint("rooty").qposadr[0]] = pitch
+    qpos[adr["rootz"]] = hip_z - float(body[2])
+    qpos[adr["rooty"]] = pitch
     for side, psi, length in ((stance, psi_st, l_st), (swing, psi_sw, l_sw)):
         hip, knee = leg_ik(psi, length, femur, pitch)
-        qpos[model.joint(f"{side}_hip").qposadr[0]] = hip
-        qpos[model.joint(f"{side}_knee").qposadr[0]] = knee
+        qpos[adr[f"{side}_hip"]] = hip
+        qpos[adr[f"{side}_knee"]] = knee
     set_root_swing_rates(model, data, swing, speed, vz, pitch_rate, swing_hip_rate,
                          swing_knee_rate)
     mujoco.mj_forward(model, data)
     # Stance joint rates that keep the stance foot still: J_leg qdot_leg = -J_rest qdot_rest.
-    leg_dofs = [int(model.joint(f"{stance}_{j}").dofadr[0]) for j in _LEG_JOINTS]
+    leg_dofs = [names.dof[f"{stance}_{j}"] for j in _LEG_JOINTS]
     hold_point_still(model, data, f"{stance}_foot", leg_dofs)
     mujoco.mj_forward(model, data)
     return stance
-
-
-def _link_length(model: mujoco.MjModel, child_body: str) -> float:
-    """Femur length = offset of the shin body from the femur (equal femur and shin)."""
-    return float(np.linalg.norm(model.body(child_body).pos))

@@ -20,7 +20,9 @@ are read.
 from __future__ import annotations
 
 import math
+import weakref
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import mujoco
 import numpy as np
@@ -28,12 +30,48 @@ import numpy as np
 from .laws import polar_jt_torque, polar_state
 
 __all__ = [
-    "VirtualLeg", "actuator_of", "chain_dofs", "hold_point_still", "leg_ik",
-    "set_root_swing_rates",
+    "ModelNames", "VirtualLeg", "actuator_of", "chain_dofs", "hold_point_still",
+    "leg_ik", "model_names", "set_root_swing_rates",
 ]
 
 # Rows of a MuJoCo 3xnv translational Jacobian in the sagittal plane.
 _X, _Z = 0, 2
+_XZ = np.array([_X, _Z])
+
+
+@dataclass(frozen=True)
+class ModelNames:
+    """Name -> address tables of a model (joints' qpos and dof addresses, site, geom and body
+    ids): what a reset looks up a dozen times, read once per model."""
+
+    qpos: dict[str, int]
+    dof: dict[str, int]
+    site: dict[str, int]
+    geom: dict[str, int]
+    body: dict[str, int]
+
+
+# Per model object, dropped with it. The tables depend only on the model's structure, which
+# nothing changes in place (domain randomisation changes values, not names or sizes).
+_NAMES: weakref.WeakKeyDictionary[mujoco.MjModel, ModelNames] = weakref.WeakKeyDictionary()
+
+
+def model_names(model: mujoco.MjModel) -> ModelNames:
+    """The name tables of ``model`` (built on first use, then cached for that model object)."""
+    names = _NAMES.get(model)
+    if names is None:
+        def table(kind: mujoco.mjtObj, count: int) -> dict[str, int]:
+            return {mujoco.mj_id2name(model, kind, i): i for i in range(count)
+                    if mujoco.mj_id2name(model, kind, i)}
+
+        joints = table(mujoco.mjtObj.mjOBJ_JOINT, model.njnt)
+        names = _NAMES[model] = ModelNames(
+            qpos={n: int(model.jnt_qposadr[j]) for n, j in joints.items()},
+            dof={n: int(model.jnt_dofadr[j]) for n, j in joints.items()},
+            site=table(mujoco.mjtObj.mjOBJ_SITE, model.nsite),
+            geom=table(mujoco.mjtObj.mjOBJ_GEOM, model.ngeom),
+            body=table(mujoco.mjtObj.mjOBJ_BODY, model.nbody))
+    return names
 
 
 def chain_dofs(model: mujoco.MjModel, body_id: int) -> list[int]:
@@ -62,12 +100,12 @@ def set_root_swing_rates(model: mujoco.MjModel, data: mujoco.MjData, swing: str,
                          vz: float, pitch_rate: float, swing_hip_rate: float,
                          swing_knee_rate: float) -> None:
     """Write the root (x, z, pitch) and swing hip/knee velocities of a planar biped."""
-    qvel = data.qvel
-    qvel[model.joint("rootx").dofadr[0]] = speed
-    qvel[model.joint("rootz").dofadr[0]] = vz
-    qvel[model.joint("rooty").dofadr[0]] = pitch_rate
-    qvel[model.joint(f"{swing}_hip").dofadr[0]] = swing_hip_rate
-    qvel[model.joint(f"{swing}_knee").dofadr[0]] = swing_knee_rate
+    qvel, dof = data.qvel, model_names(model).dof
+    qvel[dof["rootx"]] = speed
+    qvel[dof["rootz"]] = vz
+    qvel[dof["rooty"]] = pitch_rate
+    qvel[dof[f"{swing}_hip"]] = swing_hip_rate
+    qvel[dof[f"{swing}_knee"]] = swing_knee_rate
 
 
 def hold_point_still(model: mujoco.MjModel, data: mujoco.MjData, site_name: str,
@@ -79,11 +117,11 @@ def hold_point_still(model: mujoco.MjModel, data: mujoco.MjData, site_name: str,
     """
     qvel = data.qvel
     jac = np.zeros((3, model.nv))
-    mujoco.mj_jacSite(model, data, jac, None, model.site(site_name).id)
-    leg_dofs = list(leg_dofs)
-    planar = jac[[0, 2]]
-    rest = planar @ qvel - planar[:, leg_dofs] @ qvel[leg_dofs]
-    qvel[leg_dofs] = np.linalg.solve(planar[:, leg_dofs], -rest)
+    mujoco.mj_jacSite(model, data, jac, None, model_names(model).site[site_name])
+    leg = np.asarray(leg_dofs, dtype=np.intp)
+    planar = jac[_XZ]
+    rest = planar @ qvel - planar[:, leg] @ qvel[leg]
+    qvel[leg] = np.linalg.solve(planar[:, leg], -rest)
 
 
 class VirtualLeg:

@@ -69,7 +69,14 @@ from .laws import (
     vbla_touchdown_angle,
 )
 from .layout import kernel_layout, pack
-from .legs import VirtualLeg, actuator_of, hold_point_still, leg_ik, set_root_swing_rates
+from .legs import (
+    VirtualLeg,
+    actuator_of,
+    hold_point_still,
+    leg_ik,
+    model_names,
+    set_root_swing_rates,
+)
 from .mapping import OperationalSpaceMapping, check_mapping
 
 __all__ = [
@@ -542,11 +549,10 @@ def set_initial_state(model: mujoco.MjModel, data: mujoco.MjData,
     swing_knee_rate = normal(0.0, dist.swing_rate_std)
 
     mujoco.mj_resetData(model, data)
-    link = float(np.linalg.norm(model.body(f"{stance}_shin").pos))  # femur = shin length
+    names = model_names(model)
+    qadr = names.qpos
+    link = float(np.linalg.norm(model.body_pos[names.body[f"{stance}_shin"]]))  # femur = shin
     qpos = data.qpos
-    qadr = {name: int(model.joint(name).qposadr[0]) for name in
-            ("rootx", "rootz", "rooty", f"{stance}_hip", f"{stance}_knee", f"{stance}_ankle",
-             f"{swing}_hip", f"{swing}_knee", f"{swing}_ankle")}
     qpos[qadr["rootx"]] = 0.0
     qpos[qadr["rooty"]] = pitch
     for side, psi, length in ((stance, psi_st, l_st), (swing, psi_sw, l_sw)):
@@ -559,19 +565,18 @@ def set_initial_state(model: mujoco.MjModel, data: mujoco.MjData,
     qpos[qadr[f"{swing}_ankle"]] = swing_ankle
     mujoco.mj_kinematics(model, data)
     # Lower the robot until the stance heel and toe spheres touch the ground.
-    radius = float(model.geom_size[model.geom(f"{stance}_heel").id, 0])
-    lowest = min(float(data.geom_xpos[model.geom(f"{stance}_{part}").id, 2])
-                 for part in ("heel", "toe"))
+    heel, toe = names.geom[f"{stance}_heel"], names.geom[f"{stance}_toe"]
+    radius = float(model.geom_size[heel, 0])
+    lowest = min(float(data.geom_xpos[heel, 2]), float(data.geom_xpos[toe, 2]))
     qpos[qadr["rootz"]] += ground_height + radius - lowest
     set_root_swing_rates(model, data, swing, speed, vz, pitch_rate, swing_hip_rate,
                          swing_knee_rate)
     mujoco.mj_forward(model, data)
     # Stance joint rates that keep the stance ankle still: J_leg qdot_leg = -J_rest qdot_rest,
     # and an ankle rate that keeps the foot flat.
-    leg_dofs = [int(model.joint(f"{stance}_{j}").dofadr[0]) for j in _LEG_JOINTS]
+    leg_dofs = [names.dof[f"{stance}_{j}"] for j in _LEG_JOINTS]
     hold_point_still(model, data, f"{stance}_ankle", leg_dofs)
-    ankle_dof = int(model.joint(f"{stance}_ankle").dofadr[0])
     qvel = data.qvel
-    qvel[ankle_dof] = -(pitch_rate + qvel[leg_dofs[0]] + qvel[leg_dofs[1]])
+    qvel[names.dof[f"{stance}_ankle"]] = -(pitch_rate + qvel[leg_dofs[0]] + qvel[leg_dofs[1]])
     mujoco.mj_forward(model, data)
     return stance
