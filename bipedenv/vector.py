@@ -7,9 +7,10 @@ kwargs; a policy step of a sub-env is one compiled call that releases the GIL fo
 (:mod:`bipedenv.batchstep`: physics, controller, contact scan, fall check, reward, observation
 and the info's numbers, written into the batch's arrays), so ``num_threads`` threads (the
 calling thread and ``num_threads - 1`` workers, :class:`bipedenv.team.Team`), each taking the
-next env not yet stepped, overlap nearly all of it; the info is assembled from those arrays. ``compiled_step=False`` steps every sub-env through its own ``step`` instead (the
-physics loop alone without the GIL, :mod:`bipedenv.steploop`): the same results, slower on
-several threads. A sub-env the compiled step cannot reproduce (the Python controller loop of
+next env not yet stepped, overlap nearly all of it; the info is assembled from those arrays.
+``compiled_step=False`` steps every sub-env through its own ``step`` instead (the physics loop
+alone without the GIL, :mod:`bipedenv.steploop`): the same results, slower on several
+threads. A sub-env the compiled step cannot reproduce (the Python controller loop of
 ``mapping="osc"``, ``render_mode="human"``) is stepped by its own ``step`` either way. The
 compiled step leaves a sub-env's Python-side contact scan and trunk height behind its MjData:
 ``call``, ``get_attr`` and ``set_attr`` (and the SB3 adapter's) bring them up to date first,
@@ -189,10 +190,10 @@ class BipedVectorEnv(VectorEnv):
         """``work(indices, *args)`` over all envs; exceptions re-raised here.
 
         With a team (the caller and its workers), each thread takes the next env index from a
-        shared counter until none is left (not a fixed slice each): a thread whose envs ran short (a walking robot is
-        cheaper than a fallen one, a reset dearer than a step) takes over the rest instead
-        of idling at the end of the batch step. Which thread steps an env changes nothing
-        in it."""
+        shared counter until none is left (not a fixed slice each): a thread whose envs ran
+        short (a walking robot is cheaper than a fallen one, a reset dearer than a step) takes
+        over the rest instead of idling at the end of the batch step. Which thread steps an
+        env changes nothing in it."""
         if self._pool is None:
             work(range(self.num_envs), *args)
             return

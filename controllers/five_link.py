@@ -65,7 +65,8 @@ from .legs import (
 )
 from .mapping import OperationalSpaceMapping, check_mapping
 
-__all__ = ["KERNEL_RULES", "P5", "FiveLinkController", "FiveLinkParams", "set_initial_state"]
+__all__ = ["KERNEL_RULES", "P5", "FiveLinkController", "FiveLinkParams", "draw_initial_state",
+           "set_initial_state"]
 
 ROBOT = "five_link"
 SIDES = ("left", "right")
@@ -458,6 +459,29 @@ class InitialStateDistribution:
 NOMINAL_START = InitialStateDistribution()
 
 
+def draw_initial_state(rng: np.random.Generator, *, stance: str | None = None,
+                       distribution: InitialStateDistribution = NOMINAL_START
+                       ) -> tuple[str, tuple[float, ...]]:
+    """The random part of :func:`set_initial_state`: the stance side (drawn when ``stance`` is
+    None) and (speed, psi_st, L_st, psi_sw, L_sw, pitch, vz, pitch rate, swing hip rate, swing
+    knee rate), drawn from ``distribution`` with ``rng`` in that order."""
+    if stance is None:
+        stance = SIDES[int(rng.integers(2))]
+    if stance not in SIDES:
+        raise ValueError(f"unknown stance side {stance!r}; valid choices: {list(SIDES)}")
+    dist = distribution
+
+    def uniform(bounds: tuple[float, float]) -> float:
+        return float(rng.uniform(bounds[0], bounds[1]))
+
+    return stance, (
+        uniform(dist.speed), uniform(dist.psi_stance), uniform(dist.length_stance),
+        uniform(dist.psi_swing), uniform(dist.length_swing), uniform(dist.pitch),
+        float(rng.normal(0.0, dist.vz_std)), float(rng.normal(0.0, dist.pitch_rate_std)),
+        float(rng.normal(dist.swing_rate_mean, dist.swing_rate_std)),
+        float(rng.normal(0.0, dist.swing_rate_std)))
+
+
 def set_initial_state(model: mujoco.MjModel, data: mujoco.MjData, rng: np.random.Generator,
                       *, ground_height: float = 0.0, stance: str | None = None,
                       distribution: InitialStateDistribution = NOMINAL_START) -> str:
@@ -465,28 +489,13 @@ def set_initial_state(model: mujoco.MjModel, data: mujoco.MjData, rng: np.random
 
     The hip is at x = 0; the stance foot rests on ground at ``ground_height`` (the flat start
     of every terrain). ``stance`` picks the stance side (None: drawn). Runs ``mj_forward`` and
-    returns the stance side.
+    returns the stance side. (The batched env's compiled reset, ``bipedenv.batchstep``, places
+    the same start from :func:`draw_initial_state`'s values; tests hold the two equal.)
     """
-    if stance is None:
-        stance = SIDES[int(rng.integers(2))]
-    if stance not in SIDES:
-        raise ValueError(f"unknown stance side {stance!r}; valid choices: {list(SIDES)}")
+    stance, (speed, psi_st, l_st, psi_sw, l_sw, pitch, vz, pitch_rate, swing_hip_rate,
+             swing_knee_rate) = draw_initial_state(rng, stance=stance,
+                                                   distribution=distribution)
     swing = SIDES[1 - SIDES.index(stance)]
-    dist = distribution
-
-    def uniform(bounds: tuple[float, float]) -> float:
-        return float(rng.uniform(bounds[0], bounds[1]))
-
-    speed = uniform(dist.speed)
-    psi_st = uniform(dist.psi_stance)
-    l_st = uniform(dist.length_stance)
-    psi_sw = uniform(dist.psi_swing)
-    l_sw = uniform(dist.length_swing)
-    pitch = uniform(dist.pitch)
-    vz = float(rng.normal(0.0, dist.vz_std))
-    pitch_rate = float(rng.normal(0.0, dist.pitch_rate_std))
-    swing_hip_rate = float(rng.normal(dist.swing_rate_mean, dist.swing_rate_std))
-    swing_knee_rate = float(rng.normal(0.0, dist.swing_rate_std))
 
     mujoco.mj_resetData(model, data)
     names = model_names(model)

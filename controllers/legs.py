@@ -30,7 +30,7 @@ import numpy as np
 from .laws import polar_jt_torque, polar_state
 
 __all__ = [
-    "ModelNames", "VirtualLeg", "actuator_of", "chain_dofs", "hold_point_still",
+    "ModelNames", "VirtualLeg", "actuator_of", "chain_dofs", "hold_point_still", "hold_still_rates",
     "leg_ik", "model_names", "set_root_swing_rates",
 ]
 
@@ -115,13 +115,17 @@ def hold_point_still(model: mujoco.MjModel, data: mujoco.MjData, site_name: str,
     Solves J_leg qdot_leg = -J_rest qdot_rest; needs the Jacobians of the current state
     (call after ``mj_forward``).
     """
-    qvel = data.qvel
     jac = np.zeros((3, model.nv))
     mujoco.mj_jacSite(model, data, jac, None, model_names(model).site[site_name])
-    leg = np.asarray(leg_dofs, dtype=np.intp)
+    hold_still_rates(jac, data.qvel, np.asarray(leg_dofs, dtype=np.intp))
+
+
+def hold_still_rates(jac: np.ndarray, qvel: np.ndarray, leg_dofs: np.ndarray) -> None:
+    """:func:`hold_point_still` given the point's translational Jacobian ``jac`` (3 x nv):
+    ``qvel[leg_dofs]`` such that ``jac``'s x and z rows times ``qvel`` are zero."""
     planar = jac[_XZ]
-    rest = planar @ qvel - planar[:, leg] @ qvel[leg]
-    qvel[leg] = np.linalg.solve(planar[:, leg], -rest)
+    rest = planar @ qvel - planar[:, leg_dofs] @ qvel[leg_dofs]
+    qvel[leg_dofs] = np.linalg.solve(planar[:, leg_dofs], -rest)
 
 
 class VirtualLeg:

@@ -88,6 +88,7 @@ __all__ = [
     "SevenLinkLegLog",
     "SevenLinkParams",
     "SevenLinkState",
+    "draw_initial_state",
     "set_initial_state",
 ]
 
@@ -509,6 +510,36 @@ class InitialStateDistribution:
 NOMINAL_START = InitialStateDistribution()
 
 
+def draw_initial_state(rng: np.random.Generator | None, *, stance: str | None = None,
+                       distribution: InitialStateDistribution = NOMINAL_START
+                       ) -> tuple[str, tuple[float, ...]]:
+    """The random part of :func:`set_initial_state`: the stance side (drawn with ``rng`` when
+    ``stance`` is None, left when ``rng`` is None too) and (speed, psi_st, L_st, psi_sw, L_sw,
+    pitch, vz, pitch rate, swing hip rate, swing knee rate), drawn from ``distribution`` in that
+    order (``rng=None``: each range's midpoint and no noise)."""
+    if rng is not None and not isinstance(rng, np.random.Generator):
+        raise ValueError(f"rng must be a numpy Generator or None, got {type(rng).__name__}")
+    if stance is None:
+        stance = SIDES[int(rng.integers(2))] if rng is not None else SIDES[0]
+    if stance not in SIDES:
+        raise ValueError(f"unknown stance side {stance!r}; valid choices: {list(SIDES)}")
+    dist = distribution
+
+    def uniform(bounds: tuple[float, float]) -> float:
+        if rng is None:
+            return 0.5 * (bounds[0] + bounds[1])
+        return float(rng.uniform(bounds[0], bounds[1]))
+
+    def normal(mean: float, std: float) -> float:
+        return mean if rng is None else float(rng.normal(mean, std))
+
+    return stance, (
+        uniform(dist.speed), uniform(dist.psi_stance), uniform(dist.length_stance),
+        uniform(dist.psi_swing), uniform(dist.length_swing), uniform(dist.pitch),
+        normal(0.0, dist.vz_std), normal(0.0, dist.pitch_rate_std),
+        normal(dist.swing_rate_mean, dist.swing_rate_std), normal(0.0, dist.swing_rate_std))
+
+
 def set_initial_state(model: mujoco.MjModel, data: mujoco.MjData,
                       rng: np.random.Generator | None, *, ground_height: float = 0.0,
                       stance: str | None = None,
@@ -520,33 +551,10 @@ def set_initial_state(model: mujoco.MjModel, data: mujoco.MjData,
     (the flat start of every terrain). ``stance`` picks the stance side (None: drawn with
     ``rng``, left when ``rng`` is None). Runs ``mj_forward`` and returns the stance side.
     """
-    if rng is not None and not isinstance(rng, np.random.Generator):
-        raise ValueError(f"rng must be a numpy Generator or None, got {type(rng).__name__}")
-    if stance is None:
-        stance = SIDES[int(rng.integers(2))] if rng is not None else SIDES[0]
-    if stance not in SIDES:
-        raise ValueError(f"unknown stance side {stance!r}; valid choices: {list(SIDES)}")
+    stance, (speed, psi_st, l_st, psi_sw, l_sw, pitch, vz, pitch_rate, swing_hip_rate,
+             swing_knee_rate) = draw_initial_state(rng, stance=stance,
+                                                   distribution=distribution)
     swing = SIDES[1 - SIDES.index(stance)]
-    dist = distribution
-
-    def uniform(bounds: tuple[float, float]) -> float:
-        if rng is None:
-            return 0.5 * (bounds[0] + bounds[1])
-        return float(rng.uniform(bounds[0], bounds[1]))
-
-    def normal(mean: float, std: float) -> float:
-        return mean if rng is None else float(rng.normal(mean, std))
-
-    speed = uniform(dist.speed)
-    psi_st = uniform(dist.psi_stance)
-    l_st = uniform(dist.length_stance)
-    psi_sw = uniform(dist.psi_swing)
-    l_sw = uniform(dist.length_swing)
-    pitch = uniform(dist.pitch)
-    vz = normal(0.0, dist.vz_std)
-    pitch_rate = normal(0.0, dist.pitch_rate_std)
-    swing_hip_rate = normal(dist.swing_rate_mean, dist.swing_rate_std)
-    swing_knee_rate = normal(0.0, dist.swing_rate_std)
 
     mujoco.mj_resetData(model, data)
     names = model_names(model)
