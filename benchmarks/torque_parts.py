@@ -76,8 +76,11 @@ def step_parts(robot: str, steps: int) -> dict[str, float]:
     with _torque_env(robot) as venv:
         act = _torque_actions(venv.action_space.shape)
         acc = {"kernel call": 0.0, "resets": 0.0, "batched info": 0.0}
-        for env in venv.envs:
+        for env in venv.envs:  # an autoreset is the stepper's compiled reset where it has one
             env.reset = _timed(acc, "resets", env.reset)  # type: ignore[method-assign]
+        for stepper in venv._steppers:
+            assert stepper is not None
+            stepper.reset = _timed(acc, "resets", stepper.reset)  # type: ignore[method-assign]
         venv._batch_infos = _timed(acc, "batched info",  # type: ignore[method-assign]
                                    venv._batch_infos)
         for stepper in venv._steppers:

@@ -29,14 +29,17 @@ import math
 from typing import Any
 
 import numpy as np
+from llvmlite import ir
 from numba import carray, njit, types
 from numba.core.extending import intrinsic
 
 from bipedenv import steploop
+from bipedenv.controllers import five_link, numba_cache, seven_link
 from bipedenv.controllers import kernels as K
-from bipedenv.controllers import numba_cache
 from bipedenv.controllers.fsm import FIVE_LINK_MODES, PHASE_ORDER
+from bipedenv.controllers.legs import hold_still_rates, model_names
 from bipedenv.envs import base
+from bipedenv.envs.reference import Reference
 from bipedenv.steploop import call_d_d, call_dd_d, call_md, load_i32
 
 __all__ = ["AVAILABLE", "BatchStepper", "Layout", "batched_info", "interp", "pairwise_sum",
@@ -45,6 +48,13 @@ __all__ = ["AVAILABLE", "BatchStepper", "Layout", "batched_info", "interp", "pai
 _EXP = steploop.c_function("exp") if steploop.AVAILABLE else 0
 _POW = steploop.c_function("pow") if steploop.AVAILABLE else 0
 AVAILABLE = steploop.CONTACTS_AVAILABLE and bool(_EXP and _POW)
+# the autoreset's C functions: MuJoCo's, and libm's acos and cos (math.acos's and math.cos's)
+_RESET_FNS = ({name: steploop._address(steploop._LIB, name)
+               for name in ("mj_resetData", "mj_forward", "mj_kinematics", "mj_jacSite")}
+              if AVAILABLE else {})
+if AVAILABLE:
+    _RESET_FNS.update(acos=steploop.c_function("acos"), cos=steploop.c_function("cos"))
+_RESET_AVAILABLE = AVAILABLE and all(_RESET_FNS.values())
 
 # fall codes (record column FALL); a contact with geom g is CONTACT + g
 FALL_NONE, FALL_UNSTABLE, FALL_HEIGHT, FALL_PITCH, FALL_CONTACT = 0, 1, 2, 3, 4
@@ -186,6 +196,142 @@ def _height_at(x: float, surface: np.ndarray, x_min: float, spacing: float) -> f
 
 
 @njit(cache=True, nogil=True)
+def _scan_contacts(ip: np.ndarray, ncon: np.ndarray, contacts: np.ndarray,
+                   foot_slot: np.ndarray, foot_flags: np.ndarray) -> int:
+    """``physics._scan_flags`` on mjData's contact list: ``foot_flags`` (1.0: that foot geom
+    touches the terrain) and the first other geom touching it (-1: none)."""
+    terrain = ip[I_TERRAIN]
+    stride, goff = ip[I_STRIDE], ip[I_GEOM]
+    for k in range(foot_flags.size):
+        foot_flags[k] = 0.0
+    other = -1
+    base_addr = contacts[0]
+    for c in range(ncon[0]):
+        addr = base_addr + c * stride + goff
+        g1 = load_i32(addr)
+        g2 = load_i32(addr + 4)
+        if g1 == terrain:
+            g = g2
+        elif g2 == terrain:
+            g = g1
+        else:
+            continue
+        k = foot_slot[g]
+        if k >= 0:
+            foot_flags[k] = 1.0
+        elif other < 0:
+            other = g
+    return other
+
+
+@njit(cache=True, nogil=True)
+def _observe(ip: np.ndarray, fp: np.ndarray, in_loop: bool, mode: int, hip_x: float,
+             trunk_height: float, pitch: float, ground: float, qpos: np.ndarray,
+             qvel: np.ndarray, joint_qpos: np.ndarray, joint_dof: np.ndarray,
+             foot_flags: np.ndarray, phase_src: np.ndarray, phase_index: np.ndarray,
+             iv: np.ndarray, log: np.ndarray, reference_ctrl: np.ndarray, center: np.ndarray,
+             scale: np.ndarray, surface: np.ndarray, xs: np.ndarray, scan_offsets: np.ndarray,
+             obs_buf: np.ndarray, obs_low: np.ndarray, obs_high: np.ndarray,
+             out: np.ndarray) -> None:
+    """``BipedEnv._get_obs`` into ``out`` (float32), through ``obs_buf`` (float64)."""
+    nu = center.size
+    i = 0
+    if ip[I_EXCLUDE_X] == 0:
+        obs_buf[0] = hip_x
+        i = 1
+    obs_buf[i] = trunk_height
+    obs_buf[i + 1] = pitch
+    obs_buf[i + 2] = qvel[ip[I_DOF_X]]
+    obs_buf[i + 3] = qvel[ip[I_DOF_Z]]
+    obs_buf[i + 4] = qvel[ip[I_DOF_PITCH]]
+    i += 5
+    nj = joint_qpos.size
+    for j in range(nj):
+        obs_buf[i + j] = qpos[joint_qpos[j]]
+        obs_buf[i + nj + j] = qvel[joint_dof[j]]
+    i += 2 * nj
+    for k in range(foot_flags.size):
+        obs_buf[i + k] = foot_flags[k]
+    i += foot_flags.size
+    nsides = phase_src.shape[0]
+    nphase = ip[I_NPHASE]
+    if in_loop:
+        for k in range(nsides * nphase):
+            obs_buf[i + k] = 0.0
+        for s in range(nsides):
+            if phase_src[s, 0] == 0:
+                code = iv[phase_src[s, 1]]
+            else:
+                code = int(log[phase_src[s, 1]])
+            obs_buf[i + s * nphase + phase_index[code]] = 1.0
+        i += nsides * nphase
+    if mode != MODE_TORQUE:
+        for j in range(nu):
+            obs_buf[i + j] = (reference_ctrl[j] - center[j]) / scale[j]
+        i += nu
+    if scan_offsets.size:
+        for k in range(scan_offsets.size):
+            obs_buf[i + k] = interp(hip_x + scan_offsets[k], xs, surface) - ground
+    for k in range(obs_buf.size):
+        v = obs_buf[k]
+        if v != v:  # np.nan_to_num(nan=0.0), infinities kept
+            v = 0.0
+            obs_buf[k] = v
+        v = v if v >= obs_low[k] else np.float64(obs_low[k])
+        f = np.float32(v)
+        out[k] = f if f <= obs_high[k] else obs_high[k]
+
+
+@njit(cache=True, nogil=True)
+def _read_info(fns: np.ndarray, m: int, d: int, ip: np.ndarray, in_loop: bool, hip_x: float,
+               x_velocity: float, time: np.ndarray, subtree_com: np.ndarray,
+               subtree_linvel: np.ndarray, cfrc_ext: np.ndarray, foot_bodies: np.ndarray,
+               foot_flags: np.ndarray, phase_src: np.ndarray, phase_index: np.ndarray,
+               iv: np.ndarray, log: np.ndarray, reference_ctrl: np.ndarray,
+               push_force: np.ndarray, layout: np.ndarray, r: np.ndarray) -> None:
+    """The state read-outs of ``BipedEnv._info`` into record row ``r`` (time to push_active),
+    with its MuJoCo calls (``mj_subtreeVel``, ``mj_rnePostConstraint``) in its order."""
+    nsides = phase_src.shape[0]
+    nu = reference_ctrl.size
+    trunk = ip[I_TRUNK]
+    r[layout[L_TIME]] = time[0]
+    r[layout[L_X]] = hip_x
+    r[layout[L_XVEL]] = x_velocity
+    c = layout[L_COM]
+    r[c] = subtree_com[3 * trunk]
+    r[c + 1] = subtree_com[3 * trunk + 2]
+    call_md(fns[2], m, d)  # com_velocity: mj_subtreeVel
+    c = layout[L_COMVEL]
+    r[c] = subtree_linvel[3 * trunk]
+    r[c + 1] = subtree_linvel[3 * trunk + 2]
+    call_md(fns[4], m, d)  # body_grf: mj_rnePostConstraint
+    c = layout[L_GRF]
+    for s in range(foot_bodies.size):
+        r[c + 2 * s] = cfrc_ext[6 * foot_bodies[s] + 3]
+        r[c + 2 * s + 1] = cfrc_ext[6 * foot_bodies[s] + 5]
+    c = layout[L_FEET]
+    for k in range(foot_flags.size):
+        r[c + k] = foot_flags[k]
+    c = layout[L_PHASES]
+    if in_loop:
+        for s in range(nsides):
+            if phase_src[s, 0] == 0:
+                code = iv[phase_src[s, 1]]
+            else:
+                code = int(log[phase_src[s, 1]])
+            r[c + s] = phase_index[code]
+    c = layout[L_REF]
+    active = False
+    for j in range(nu):
+        r[c + j] = reference_ctrl[j]
+    c = layout[L_PUSH]
+    for j in range(2):
+        r[c + j] = push_force[j]
+        active = active or push_force[j] != 0.0
+    r[layout[L_PUSH_ACTIVE]] = 1.0 if active else 0.0
+
+
+@njit(cache=True, nogil=True)
 def _step_env(fns: np.ndarray, m: int, d: int, ip: np.ndarray, fp: np.ndarray, row: int,
               actions: np.ndarray, act: np.ndarray, last_action: np.ndarray,
               offset: np.ndarray, center: np.ndarray, scale: np.ndarray, lo: np.ndarray,
@@ -282,30 +428,9 @@ def _step_env(fns: np.ndarray, m: int, d: int, ip: np.ndarray, fp: np.ndarray, r
         total2 += qvel[j] * qvel[j]
     unstable = count > warnings0 or time[0] < t0 or not math.isfinite(total + total2)
     # --- contacts (physics._scan_flags), trunk height, fall
-    terrain = ip[I_TERRAIN]
-    stride, goff = ip[I_STRIDE], ip[I_GEOM]
-    for k in range(foot_flags.size):
-        foot_flags[k] = 0.0
-    other = -1
-    base_addr = contacts[0]
-    for c in range(ncon[0]):
-        addr = base_addr + c * stride + goff
-        g1 = load_i32(addr)
-        g2 = load_i32(addr + 4)
-        if g1 == terrain:
-            g = g2
-        elif g2 == terrain:
-            g = g1
-        else:
-            continue
-        k = foot_slot[g]
-        if k >= 0:
-            foot_flags[k] = 1.0
-        elif other < 0:
-            other = g
+    other = _scan_contacts(ip, ncon, contacts, foot_slot, foot_flags)
     hip_x = qpos[qx] + fp[F_HIP_X]
-    x_min, spacing = fp[F_GRID_X_MIN], fp[F_GRID_SPACING]
-    ground = _height_at(hip_x, surface, x_min, spacing)
+    ground = _height_at(hip_x, surface, fp[F_GRID_X_MIN], fp[F_GRID_SPACING])
     trunk_height = (qpos[qz] + fp[F_HIP_Z]) - ground
     pitch = qpos[ip[I_QPOS_PITCH]]
     if unstable:
@@ -350,90 +475,14 @@ def _step_env(fns: np.ndarray, m: int, d: int, ip: np.ndarray, fp: np.ndarray, r
         r_rate = -0.0
     reward += r_fall + r_rate
     # --- observation (BipedEnv._get_obs)
-    i = 0
-    if ip[I_EXCLUDE_X] == 0:
-        obs_buf[0] = hip_x
-        i = 1
-    obs_buf[i] = trunk_height
-    obs_buf[i + 1] = pitch
-    obs_buf[i + 2] = qvel[ip[I_DOF_X]]
-    obs_buf[i + 3] = qvel[ip[I_DOF_Z]]
-    obs_buf[i + 4] = qvel[ip[I_DOF_PITCH]]
-    i += 5
-    nj = joint_qpos.size
-    for j in range(nj):
-        obs_buf[i + j] = qpos[joint_qpos[j]]
-        obs_buf[i + nj + j] = qvel[joint_dof[j]]
-    i += 2 * nj
-    for k in range(foot_flags.size):
-        obs_buf[i + k] = foot_flags[k]
-    i += foot_flags.size
-    nsides = phase_src.shape[0]
-    nphase = ip[I_NPHASE]
-    if in_loop:
-        for k in range(nsides * nphase):
-            obs_buf[i + k] = 0.0
-        for s in range(nsides):
-            if phase_src[s, 0] == 0:
-                code = iv[phase_src[s, 1]]
-            else:
-                code = int(log[phase_src[s, 1]])
-            obs_buf[i + s * nphase + phase_index[code]] = 1.0
-        i += nsides * nphase
-    if mode != MODE_TORQUE:
-        for j in range(nu):
-            obs_buf[i + j] = (reference_ctrl[j] - center[j]) / scale[j]
-        i += nu
-    if scan_offsets.size:
-        for k in range(scan_offsets.size):
-            obs_buf[i + k] = interp(hip_x + scan_offsets[k], xs, surface) - ground
-    out = obs[row]
-    for k in range(obs_buf.size):
-        v = obs_buf[k]
-        if v != v:  # np.nan_to_num(nan=0.0), infinities kept
-            v = 0.0
-            obs_buf[k] = v
-        v = v if v >= obs_low[k] else np.float64(obs_low[k])
-        f = np.float32(v)
-        out[k] = f if f <= obs_high[k] else obs_high[k]
+    _observe(ip, fp, in_loop, mode, hip_x, trunk_height, pitch, ground, qpos, qvel, joint_qpos,
+             joint_dof, foot_flags, phase_src, phase_index, iv, log, reference_ctrl, center,
+             scale, surface, xs, scan_offsets, obs_buf, obs_low, obs_high, obs[row])
     # --- info (BipedEnv._info), the same MuJoCo calls in the same order
     r = rec[row]
-    trunk = ip[I_TRUNK]
-    r[layout[L_TIME]] = time[0]
-    r[layout[L_X]] = hip_x
-    r[layout[L_XVEL]] = x_velocity
-    c = layout[L_COM]
-    r[c] = subtree_com[3 * trunk]
-    r[c + 1] = subtree_com[3 * trunk + 2]
-    call_md(fns[2], m, d)  # com_velocity: mj_subtreeVel
-    c = layout[L_COMVEL]
-    r[c] = subtree_linvel[3 * trunk]
-    r[c + 1] = subtree_linvel[3 * trunk + 2]
-    call_md(fns[4], m, d)  # body_grf: mj_rnePostConstraint
-    c = layout[L_GRF]
-    for s in range(foot_bodies.size):
-        r[c + 2 * s] = cfrc_ext[6 * foot_bodies[s] + 3]
-        r[c + 2 * s + 1] = cfrc_ext[6 * foot_bodies[s] + 5]
-    c = layout[L_FEET]
-    for k in range(foot_flags.size):
-        r[c + k] = foot_flags[k]
-    c = layout[L_PHASES]
-    if in_loop:
-        for s in range(nsides):
-            if phase_src[s, 0] == 0:
-                code = iv[phase_src[s, 1]]
-            else:
-                code = int(log[phase_src[s, 1]])
-            r[c + s] = phase_index[code]
-    c = layout[L_REF]
-    active = False
-    for j in range(nu):
-        r[c + j] = reference_ctrl[j]
-    c = layout[L_PUSH]
-    for j in range(2):
-        r[c + j] = push_force[j]
-        active = active or push_force[j] != 0.0
-    r[layout[L_PUSH_ACTIVE]] = 1.0 if active else 0.0
+    _read_info(fns, m, d, ip, in_loop, hip_x, x_velocity, time, subtree_com, subtree_linvel,
+               cfrc_ext, foot_bodies, foot_flags, phase_src, phase_index, iv, log,
+               reference_ctrl, push_force, layout, r)
     r[layout[L_FALL]] = fall
     r[layout[L_UNSTABLE]] = 1.0 if unstable else 0.0
     r[layout[L_TERRAIN_END]] = 1.0 if terrain_end else 0.0
@@ -479,6 +528,15 @@ _SLOTS: tuple[tuple[str, str, int], ...] = (  # (name, dtype, ndim), in _step_en
 )
 _SLOT = {name: k for k, (name, _, _) in enumerate(_SLOTS)}
 S_PUSH_BODIES, S_PUSH_XFRC = _SLOT["push_bodies"], _SLOT["push_xfrc"]
+(S_FNS, S_CENTER, S_SCALE, S_TIME, S_IV, S_LOG, S_QPOS, S_QVEL, S_SUBTREE_COM,
+ S_SUBTREE_LINVEL, S_CFRC_EXT, S_NCON, S_CONTACTS, S_FOOT_SLOT, S_FOOT_FLAGS, S_FOOT_BODIES,
+ S_JOINT_QPOS, S_JOINT_DOF, S_PHASE_SRC, S_PHASE_INDEX, S_REFERENCE_CTRL, S_PUSH_FORCE,
+ S_SURFACE, S_XS, S_SCAN_OFFSETS, S_OBS_BUF, S_OBS_LOW, S_OBS_HIGH, S_LAYOUT) = (
+    _SLOT[n] for n in ("fns", "center", "scale", "time", "iv", "log", "qpos", "qvel",
+                       "subtree_com", "subtree_linvel", "cfrc_ext", "ncon", "contacts",
+                       "foot_slot", "foot_flags", "foot_bodies", "joint_qpos", "joint_dof",
+                       "phase_src", "phase_index", "reference_ctrl", "push_force", "surface",
+                       "xs", "scan_offsets", "obs_buf", "obs_low", "obs_high", "layout"))
 
 
 def _pointer(nbtype: Any) -> Any:
@@ -564,6 +622,167 @@ def _step_packed(tab: np.ndarray, ip: np.ndarray, fp: np.ndarray, row: int,
               _i1(tab, 49), _f1(tab, 50), _f1(tab, 51), _f1(tab, 52), _f1(tab, 53),
               _f1(tab, 54), _f1(tab, 55), _s1(tab, 56), _s1(tab, 57), _i1(tab, 58), obs,
               rewards, terminated, truncated, rec, elapsed, done)
+
+
+# --- the autoreset: BipedEnv.reset (no seed) as two compiled calls -----------------------
+# What MujocoEnv.reset -> BipedEnv.reset_model -> Reference.set_initial_state do for a gait
+# start on fixed terrain without randomisation or the reference in the loop, in their order:
+# the draws stay Python (the env's generator; draw_initial_state, the noise), so does the
+# stance hold's linear algebra (numpy's BLAS and LAPACK: hold_still_rates), between the two
+# calls. Rows of the start settings (one per stance side):
+(R_Q_ROOTX, R_Q_ROOTZ, R_Q_ROOTY, R_Q_ST_HIP, R_Q_ST_KNEE, R_Q_ST_ANKLE, R_Q_SW_HIP,
+ R_Q_SW_KNEE, R_Q_SW_ANKLE, R_D_ROOTX, R_D_ROOTZ, R_D_ROOTY, R_D_SW_HIP, R_D_SW_KNEE,
+ R_D_ST_HIP, R_D_ST_KNEE, R_D_ST_ANKLE, R_SITE, R_HEEL, R_TOE, R_SEVEN, R_JAC, R_N) = range(23)
+(RF_LINK, RF_RADIUS, RF_BODY_X, RF_BODY_Z, RF_SWING_ANKLE, RF_N) = range(6)
+# values of draw_initial_state
+(V_SPEED, V_PSI_ST, V_L_ST, V_PSI_SW, V_L_SW, V_PITCH, V_VZ, V_PITCH_RATE, V_SW_HIP,
+ V_SW_KNEE) = range(10)
+# the reset's C functions (rf)
+RF_RESET, RF_FORWARD, RF_KINEMATICS, RF_JAC_SITE, RF_ACOS, RF_COS = range(6)
+
+
+@intrinsic
+def _call_jac_site(typingctx, fn, m, d, jacp, site):  # type: ignore[no-untyped-def]
+    """``mj_jacSite(m, d, jacp, NULL, site)`` from integer addresses."""
+    sig = types.void(types.int64, types.int64, types.int64, types.int64, types.int64)
+
+    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+        fn_addr, m_addr, d_addr, jac_addr, site_id = args
+        ptr = ir.IntType(8).as_pointer()
+        fnty = ir.FunctionType(ir.VoidType(), [ptr, ptr, ptr, ptr, ir.IntType(32)])
+        builder.call(builder.inttoptr(fn_addr, fnty.as_pointer()),
+                     [builder.inttoptr(m_addr, ptr), builder.inttoptr(d_addr, ptr),
+                      builder.inttoptr(jac_addr, ptr), ir.Constant(ptr, None),
+                      builder.trunc(site_id, ir.IntType(32))])
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@njit(cache=True, nogil=True)
+def _leg_ik(psi: float, length: float, link: float, pitch: float,
+            acos: int) -> tuple[float, float]:
+    """``legs.leg_ik`` (libm's ``acos``, the one ``math.acos`` calls)."""
+    x = length / (2.0 * link)
+    ratio = x if x < 1.0 else 1.0  # min(1.0, x)
+    half_bend = call_d_d(acos, ratio)
+    knee = -2.0 * half_bend
+    femur_abs = psi + half_bend
+    return femur_abs - pitch, knee
+
+
+@njit(cache=True, nogil=True)
+def _start_place(rf: np.ndarray, m: int, d: int, sip: np.ndarray, sfp: np.ndarray,
+                 ground: float, v: np.ndarray, qpos: np.ndarray, qvel: np.ndarray,
+                 geom_xpos: np.ndarray, jac: np.ndarray) -> None:
+    """MujocoEnv.reset's ``mj_resetData`` and ``set_initial_state`` (either robot's) up to
+    the stance hold: the pose, the root and swing rates, ``mj_forward``, and the hold point's
+    Jacobian into ``jac`` (3 x nv, as ``hold_point_still`` fills it)."""
+    call_md(rf[RF_RESET], m, d)  # MujocoEnv.reset
+    call_md(rf[RF_RESET], m, d)  # set_initial_state's own
+    pitch = v[V_PITCH]
+    if sip[R_SEVEN] == 0:
+        qpos[sip[R_Q_ROOTX]] = -sfp[RF_BODY_X]
+        hip_z = ground + sfp[RF_RADIUS] + v[V_L_ST] * call_d_d(rf[RF_COS], v[V_PSI_ST])
+        qpos[sip[R_Q_ROOTZ]] = hip_z - sfp[RF_BODY_Z]
+        qpos[sip[R_Q_ROOTY]] = pitch
+    else:
+        qpos[sip[R_Q_ROOTX]] = 0.0
+        qpos[sip[R_Q_ROOTY]] = pitch
+    hip, knee = _leg_ik(v[V_PSI_ST], v[V_L_ST], sfp[RF_LINK], pitch, rf[RF_ACOS])
+    qpos[sip[R_Q_ST_HIP]] = hip
+    qpos[sip[R_Q_ST_KNEE]] = knee
+    hip, knee = _leg_ik(v[V_PSI_SW], v[V_L_SW], sfp[RF_LINK], pitch, rf[RF_ACOS])
+    qpos[sip[R_Q_SW_HIP]] = hip
+    qpos[sip[R_Q_SW_KNEE]] = knee
+    if sip[R_SEVEN] != 0:
+        # stance foot flat, swing ankle at q_a^sw; lowered until heel or toe touches
+        qpos[sip[R_Q_ST_ANKLE]] = -(pitch + qpos[sip[R_Q_ST_HIP]] + qpos[sip[R_Q_ST_KNEE]])
+        qpos[sip[R_Q_SW_ANKLE]] = sfp[RF_SWING_ANKLE]
+        call_md(rf[RF_KINEMATICS], m, d)
+        heel = geom_xpos[3 * sip[R_HEEL] + 2]
+        toe = geom_xpos[3 * sip[R_TOE] + 2]
+        lowest = toe if toe < heel else heel  # min(heel, toe)
+        z = sip[R_Q_ROOTZ]
+        qpos[z] = qpos[z] + (ground + sfp[RF_RADIUS] - lowest)
+    qvel[sip[R_D_ROOTX]] = v[V_SPEED]  # legs.set_root_swing_rates
+    qvel[sip[R_D_ROOTZ]] = v[V_VZ]
+    qvel[sip[R_D_ROOTY]] = v[V_PITCH_RATE]
+    qvel[sip[R_D_SW_HIP]] = v[V_SW_HIP]
+    qvel[sip[R_D_SW_KNEE]] = v[V_SW_KNEE]
+    call_md(rf[RF_FORWARD], m, d)
+    for k in range(jac.size):
+        jac[k] = 0.0
+    _call_jac_site(rf[RF_JAC_SITE], m, d, sip[R_JAC], sip[R_SITE])
+
+
+
+@njit(cache=True, nogil=True)
+def _reset_packed(tab: np.ndarray, ip: np.ndarray, fp: np.ndarray, row: int, rf: np.ndarray,
+                  sip: np.ndarray, v: np.ndarray, noise_q: np.ndarray, noise_v: np.ndarray,
+                  obs: np.ndarray, rec: np.ndarray) -> None:
+    """The rest of the reset after the stance hold (``set_initial_state``'s last lines, the
+    reset noise, ``mj_forward``), then ``BipedEnv``'s contact scan, trunk height, observation
+    into ``obs[row]`` and the reset info's numbers into ``rec[row]``."""
+    m, d = ip[I_M], ip[I_D]
+    qpos, qvel = _f1(tab, S_QPOS), _f1(tab, S_QVEL)
+    if sip[R_SEVEN] != 0:  # the stance ankle's rate keeps the foot flat
+        qvel[sip[R_D_ST_ANKLE]] = -(v[V_PITCH_RATE] + qvel[sip[R_D_ST_HIP]]
+                                    + qvel[sip[R_D_ST_KNEE]])
+    call_md(rf[RF_FORWARD], m, d)  # set_initial_state's last
+    joint_qpos = _i1(tab, S_JOINT_QPOS)
+    for k in range(noise_q.size):  # reset_model's noise
+        qpos[joint_qpos[k]] = qpos[joint_qpos[k]] + noise_q[k]
+    for k in range(noise_v.size):
+        qvel[k] = qvel[k] + noise_v[k]
+    call_md(rf[RF_FORWARD], m, d)
+    foot_flags = _f1(tab, S_FOOT_FLAGS)
+    _scan_contacts(ip, _n1(tab, S_NCON), _i1(tab, S_CONTACTS), _i1(tab, S_FOOT_SLOT),
+                   foot_flags)
+    surface = _f1(tab, S_SURFACE)
+    hip_x = qpos[ip[I_QPOS_X]] + fp[F_HIP_X]
+    ground = _height_at(hip_x, surface, fp[F_GRID_X_MIN], fp[F_GRID_SPACING])
+    trunk_height = (qpos[ip[I_QPOS_Z]] + fp[F_HIP_Z]) - ground
+    pitch = qpos[ip[I_QPOS_PITCH]]
+    phase_src, phase_index = _i2(tab, S_PHASE_SRC), _i1(tab, S_PHASE_INDEX)
+    iv, log = _i1(tab, S_IV), _f1(tab, S_LOG)
+    reference_ctrl = _f1(tab, S_REFERENCE_CTRL)
+    _observe(ip, fp, False, MODE_TORQUE, hip_x, trunk_height, pitch, ground, qpos, qvel,
+             joint_qpos, _i1(tab, S_JOINT_DOF), foot_flags, phase_src, phase_index, iv, log,
+             reference_ctrl, _f1(tab, S_CENTER), _f1(tab, S_SCALE), surface, _f1(tab, S_XS),
+             _f1(tab, S_SCAN_OFFSETS), _f1(tab, S_OBS_BUF), _s1(tab, S_OBS_LOW),
+             _s1(tab, S_OBS_HIGH), obs[row])
+    layout = _i1(tab, S_LAYOUT)
+    r = rec[row]
+    _read_info(_i1(tab, S_FNS), m, d, ip, False, hip_x, 0.0, _f1(tab, S_TIME),
+               _f1(tab, S_SUBTREE_COM), _f1(tab, S_SUBTREE_LINVEL), _f1(tab, S_CFRC_EXT),
+               _i1(tab, S_FOOT_BODIES), foot_flags, phase_src, phase_index, iv, log,
+               reference_ctrl, _f1(tab, S_PUSH_FORCE), layout, r)
+    r[layout[L_FALL]] = FALL_NONE
+    r[layout[L_UNSTABLE]] = 0.0
+    r[layout[L_TERRAIN_END]] = 0.0
+    r[layout[L_TRUNK_HEIGHT]] = trunk_height
+    c = layout[L_TERMS]
+    for k in range(len(TERMS)):
+        r[c + k] = 0.0
+
+
+def supports_reset(env: Any) -> bool:
+    """Whether :meth:`BatchStepper.reset` reproduces ``env.reset()`` (no seed, no options):
+    a gait start on fixed terrain, no domain randomisation, the reference not in the loop
+    (torque mode), no renderer, none of the reset's methods overridden."""
+    cls = type(env)
+    for name in ("reset", "reset_model", "_get_reset_info", "_info", "_get_obs",
+                 "_warning_count"):
+        if getattr(cls, name) is not getattr(base.BipedEnv, name):
+            return False
+    return (type(env._reference).set_initial_state is Reference.set_initial_state
+            and env._initial_state == "gait" and not env._terrain.is_random
+            and not env._randomization.enabled and not env._reference_in_loop
+            and env.render_mode is None and env.robot in _START_MODULES)
+
+
+_START_MODULES = {"five_link": five_link, "seven_link": seven_link}
 
 
 def _table(arrays: dict[str, np.ndarray]) -> np.ndarray:
@@ -658,6 +877,9 @@ class BatchStepper:
         self._pushes = False
         self._warnings0 = 0
         self._warn_idx = np.array([int(w) for w in base._UNSTABLE_WARNINGS], dtype=np.int64)
+        self.resets = AVAILABLE and _RESET_AVAILABLE and supports_reset(env)
+        if self.resets:
+            self._init_reset()
 
     def _key(self) -> tuple[Any, ...]:
         env = self.env
@@ -816,6 +1038,110 @@ class BatchStepper:
             env._reference._phases = ()  # what Reference.stepped does
             impl._dirty = True
         return warnings.n - before
+
+    # --- the autoreset ---------------------------------------------------------------------
+    def _init_reset(self) -> None:
+        """The start settings of each stance side (``_start_place``'s rows: addresses, the
+        model's link lengths and radii as ``set_initial_state`` reads them)."""
+        env = self.env
+        model, robot = env.model, env.robot
+        names = model_names(model)
+        q, dof = names.qpos, names.dof
+        seven = robot == "seven_link"
+        self._draw = _START_MODULES[robot].draw_initial_state
+        self._jac = np.zeros((3, model.nv))
+        self._rf = np.array([_RESET_FNS[n] for n in ("mj_resetData", "mj_forward",
+                                                     "mj_kinematics", "mj_jacSite", "acos",
+                                                     "cos")], dtype=np.int64)
+        self._sip, self._sfp, self._leg = [], [], []
+        for stance in ("left", "right"):  # both robots' SIDES
+            swing = "right" if stance == "left" else "left"
+            ip = np.zeros(R_N, dtype=np.int64)
+            fp = np.zeros(RF_N)
+            ip[R_Q_ROOTX], ip[R_Q_ROOTZ], ip[R_Q_ROOTY] = q["rootx"], q["rootz"], q["rooty"]
+            ip[R_D_ROOTX], ip[R_D_ROOTZ], ip[R_D_ROOTY] = dof["rootx"], dof["rootz"], dof["rooty"]
+            ip[R_Q_ST_HIP], ip[R_Q_ST_KNEE] = q[f"{stance}_hip"], q[f"{stance}_knee"]
+            ip[R_Q_SW_HIP], ip[R_Q_SW_KNEE] = q[f"{swing}_hip"], q[f"{swing}_knee"]
+            ip[R_D_SW_HIP], ip[R_D_SW_KNEE] = dof[f"{swing}_hip"], dof[f"{swing}_knee"]
+            ip[R_D_ST_HIP], ip[R_D_ST_KNEE] = dof[f"{stance}_hip"], dof[f"{stance}_knee"]
+            ip[R_SEVEN] = seven
+            ip[R_JAC] = self._jac.ctypes.data
+            fp[RF_LINK] = float(np.linalg.norm(model.body_pos[names.body[f"{stance}_shin"]]))
+            if seven:
+                ip[R_Q_ST_ANKLE], ip[R_Q_SW_ANKLE] = q[f"{stance}_ankle"], q[f"{swing}_ankle"]
+                ip[R_D_ST_ANKLE] = dof[f"{stance}_ankle"]
+                ip[R_SITE] = names.site[f"{stance}_ankle"]
+                ip[R_HEEL], ip[R_TOE] = names.geom[f"{stance}_heel"], names.geom[f"{stance}_toe"]
+                fp[RF_RADIUS] = float(model.geom_size[ip[R_HEEL], 0])
+                fp[RF_SWING_ANKLE] = math.pi / 6  # set_initial_state's default swing_ankle
+            else:
+                ip[R_SITE] = names.site[f"{stance}_foot"]
+                fp[RF_RADIUS] = float(model.geom_size[names.geom[f"{stance}_foot"], 0])
+                trunk = model.body_pos[names.body["trunk"]]
+                fp[RF_BODY_X], fp[RF_BODY_Z] = float(trunk[0]), float(trunk[2])
+            self._sip.append(ip)
+            self._sfp.append(fp)
+            self._leg.append(np.array([ip[R_D_ST_HIP], ip[R_D_ST_KNEE]], dtype=np.intp))
+        self._nj = env.physics.joint_qpos.size
+
+    def reset(self, row: int, obs: np.ndarray, rec: np.ndarray) -> dict[str, Any]:
+        """``env.reset()`` (no seed, no options; only where :attr:`resets`): the same draws
+        from the env's generator and the same MjData, the observation into ``obs[row]`` and
+        the reset info's numbers into ``rec[row]``; returns the reset info. The env's contact
+        scan and trunk height are left behind its MjData (:meth:`sync`)."""
+        env = self.env
+        env._check_open("reset")
+        bound = self._bound
+        if (bound is None or bound[0] is not env.data or bound[1] is not None
+                or bound[2] is not env.biped.profile):
+            self._bind()
+        model, data, rng = env.model, env.data, env.np_random
+        stance, values = self._draw(rng)
+        side = 0 if stance == "left" else 1
+        noise = env._reset_noise_scale
+        if noise > 0:
+            noise_q = rng.uniform(-noise, noise, self._nj)
+            noise_v = rng.uniform(-noise, noise, model.nv)
+        else:
+            noise_q = noise_v = steploop._EMPTY
+        v = np.array(values)
+        sip = self._sip[side]
+        m, d = model._address, data._address
+        _start_place(self._rf, m, d, sip, self._sfp[side], float(env.biped.height_at(0.0)), v,
+                     data.qpos, data.qvel, data.geom_xpos.reshape(-1), self._jac.reshape(-1))
+        hold_still_rates(self._jac, data.qvel, self._leg[side])
+        env._push_force[:] = 0.0  # as reset_model leaves it (the info reads it)
+        _reset_packed(self._tab, self._ip, self._fp, row, self._rf, sip, v, noise_q, noise_v,
+                      obs, rec)
+        env._pushes.reset(rng)
+        env._last_action[:] = 0.0
+        env._warnings0 = env._warning_count()
+        return self.reset_info(rec[row])
+
+    def reset_info(self, r: np.ndarray) -> dict[str, Any]:
+        """``BipedEnv._get_reset_info()`` from a reset's record row ``r``."""
+        lay = self.layout
+        (t_time, t_x, _, t_com, t_comvel, t_grf, t_feet, _, t_ref, t_push, *_) = lay.py_starts
+        ns, nf, nu = lay.n_sides, lay.n_feet, lay.nu
+        row = r.copy()
+        v = row.tolist()
+        return {
+            "time": v[t_time],
+            "x_position": v[t_x],
+            "x_velocity": 0.0,
+            "com": row[t_com: t_com + 2],
+            "com_velocity": row[t_comvel: t_comvel + 2],
+            "grf": row[t_grf: t_grf + 2 * ns].reshape(ns, 2),
+            "foot_contacts": row[t_feet: t_feet + nf].astype(np.bool_),
+            "phases": (),
+            "reference_torques": row[t_ref: t_ref + nu],
+            "push_active": False,
+            "push_force": row[t_push: t_push + 2],
+            "fall": "",
+            "sim_unstable": False,
+            "terrain_end": False,
+            "mujoco_warnings": 0,
+        }
 
     # --- the info, from the record -------------------------------------------------------
     def phases(self, codes: tuple[float, ...]) -> tuple[str, ...]:

@@ -208,8 +208,7 @@ class BipedVectorEnv(VectorEnv):
         for i in indices:
             env = envs[i]
             if mode is AutoresetMode.NEXT_STEP and self._done[i]:
-                self._obs[i], self._infos[i] = env.reset()
-                self._stale[i] = False
+                self._autoreset(i)
                 self._rewards[i] = 0.0
                 self._terminated[i] = self._truncated[i] = False
                 self._elapsed[i] = 0
@@ -227,8 +226,7 @@ class BipedVectorEnv(VectorEnv):
                 self._infos[i] = None
                 if same_step and self._done[i]:
                     self._final[i] = (self._obs[i].copy(), self._info_of(i))
-                    self._obs[i], self._infos[i] = env.reset()
-                    self._stale[i] = False
+                    self._autoreset(i)
                     self._elapsed[i] = 0
                     self._done[i] = False
                 else:
@@ -252,6 +250,18 @@ class BipedVectorEnv(VectorEnv):
             self._obs[i] = obs
             self._infos[i] = info
             self._done[i] = done
+
+    def _autoreset(self, i: int) -> None:
+        """Reset env i without seed or options into its rows of the batch: by its stepper's
+        compiled reset where it has one (the same state, draws, observation and info; the
+        env's Python-side contact scan then lags its MjData), else by ``env.reset()``."""
+        stepper = self._steppers[i]
+        if stepper is not None and stepper.resets:
+            self._infos[i] = stepper.reset(i, self._obs, self._rec)
+            self._stale[i] = True
+        else:
+            self._obs[i], self._infos[i] = self.envs[i].reset()
+            self._stale[i] = False
 
     def _reset_slice(self, indices: Iterable[int], seeds: Sequence[int | None],
                      options: dict[str, Any] | None, mask: np.ndarray | None) -> None:

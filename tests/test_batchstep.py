@@ -13,6 +13,7 @@ from __future__ import annotations
 from typing import Any
 
 import gymnasium as gym
+import mujoco
 import numpy as np
 import pytest
 
@@ -60,6 +61,12 @@ def _compare(kwargs: dict[str, Any], steps: int = 300, scale: float = 0.6,
     venv = BipedVectorEnv(num_envs=n_envs, num_threads=threads, max_episode_steps=LIMIT,
                           **kwargs)
     assert all(st is not None for st in venv._steppers)
+    # torque mode on fixed terrain without randomisation resets through the compiled reset
+    compiled_reset = (kwargs.get("action_mode") == "torque"
+                      and not kwargs.get("reference_in_loop")
+                      and kwargs.get("terrain", "flat") in ("flat", "thesis", "steps", "slope")
+                      and not any(k.endswith("_range") for k in kwargs))
+    assert all(st.resets == compiled_reset for st in venv._steppers)
     singles = [gym.make("BTSLIPWalker-v0", max_episode_steps=LIMIT, **kwargs)
                for _ in range(n_envs)]
     obs, info = venv.reset(seed=20)
@@ -109,6 +116,12 @@ CASES = {
                                    "pushes": [{"time": 0.3, "force": (80.0, 10.0),
                                                "duration": 0.1, "body": "trunk"}],
                                    "fall_penalty": 1.0, "reset_noise_scale": 0.02},
+    # torque mode: compiled autoresets (BatchStepper.reset), fixed terrain, noise or none
+    "7link-torque-thesis-scan": {"action_mode": "torque", "terrain": "thesis",
+                                 "terrain_scan_points": 6, "exclude_x_position": False,
+                                 "reset_noise_scale": 0.0},
+    "5link-torque-steps-noise": {"robot": "five_link", "action_mode": "torque",
+                                 "terrain": "steps", "reset_noise_scale": 0.02},
     "7link-randomized-steps-frame-skip": {"friction_range": (0.5, 1.5),
                                           "mass_scale_range": (0.8, 1.2),
                                           "motor_strength_range": (0.8, 1.2),
@@ -409,4 +422,83 @@ def test_steps_with_resets_give_add_infos_batched_info(kwargs: dict[str, Any]) -
             for i in range(venv.num_envs):
                 assert_same_value(info[key][i], value[i], f"{key}[{i}]")
     assert mixed >= 3
+    venv.close()
+
+
+# The sparse constraint Jacobian's index arrays: arena memory MuJoCo leaves unwritten when
+# the Jacobian is dense (whatever an earlier step left there).
+_SPARSE_INDEX = ("rownnz", "rowadr", "rowsuper", "colind")
+
+
+def _data_arrays(data: Any, dense: bool = True) -> dict[str, np.ndarray]:
+    """Every array of an MjData (state, derived quantities, contacts, warnings)."""
+    out = {}
+    for name in dir(data):
+        if name.startswith("_") or (dense and name.endswith(_SPARSE_INDEX)):
+            continue
+        try:
+            value = getattr(data, name)
+        except Exception:  # noqa: BLE001 (bindings that need arguments)
+            continue
+        if isinstance(value, np.ndarray):
+            out[name] = value.copy()
+    return out
+
+
+@pytest.mark.parametrize("kwargs", [
+    {"action_mode": "torque"},
+    {"robot": "five_link", "action_mode": "torque", "terrain": "thesis",
+     "terrain_scan_points": 4, "push_rate": 2.0, "push_start": 0.1},
+    {"action_mode": "torque", "terrain": "slope", "reset_noise_scale": 0.0},
+])
+def test_the_compiled_reset_is_env_reset(kwargs: dict[str, Any]) -> None:
+    """BatchStepper.reset against env.reset() on a twin: every MjData array, the observation,
+    the info (values and types), the generator's state after, and the env's Python state
+    (after the sync), over 30 resets, each after a few random-torque steps."""
+    venv = BipedVectorEnv(num_envs=1, num_threads=1, **kwargs)
+    twin = gym.make("BTSLIPWalker-v0", **kwargs).unwrapped
+    venv.reset(seed=5)
+    twin.reset(seed=5)
+    stepper, env = venv._steppers[0], venv.envs[0]
+    assert stepper is not None and stepper.resets
+    rng = np.random.default_rng(1)
+    for k in range(30):
+        for _ in range(k % 4):  # the same steps on both: the reset starts from a used MjData
+            act = rng.uniform(-0.3, 0.3, env.action_space.shape)
+            env.step(act)
+            twin.step(act)
+        info = stepper.reset(0, venv._obs, venv._rec)
+        obs, single = twin.reset()
+        np.testing.assert_array_equal(venv._obs[0], obs)
+        assert list(info) == list(single)
+        for key, value in single.items():
+            assert_same_value(info[key], value, f"reset {k} {key}")
+        assert env.np_random.bit_generator.state == twin.np_random.bit_generator.state
+        dense = not mujoco.mj_isSparse(env.model)
+        ours, theirs = _data_arrays(env.data, dense), _data_arrays(twin.data, dense)
+        assert ours.keys() == theirs.keys()
+        for name, value in theirs.items():
+            np.testing.assert_array_equal(ours[name], value, err_msg=f"reset {k} data.{name}")
+        stepper.sync()
+        np.testing.assert_array_equal(env._contacts.foot_contacts, twin._contacts.foot_contacts)
+        assert env._contacts.non_foot_geom == twin._contacts.non_foot_geom
+        assert env._trunk_height == twin._trunk_height
+        assert env._warnings0 == twin._warnings0
+        np.testing.assert_array_equal(env._push_force, twin._push_force)
+        np.testing.assert_array_equal(env._last_action, twin._last_action)
+        assert env._pushes._random == twin._pushes._random
+    venv.close()
+    twin.close()
+
+
+@pytest.mark.parametrize("kwargs", [
+    {"action_mode": "residual"},  # the reference resets in the loop
+    {"action_mode": "torque", "reference_in_loop": True},
+    {"action_mode": "torque", "terrain": "rough"},  # redrawn at each reset
+    {"action_mode": "torque", "mass_scale_range": (0.9, 1.1)},
+    {"action_mode": "torque", "initial_state": "standing"},
+])
+def test_the_compiled_reset_leaves_out_what_it_cannot_reproduce(kwargs: dict[str, Any]) -> None:
+    venv = BipedVectorEnv(num_envs=1, num_threads=1, **kwargs)
+    assert venv._steppers[0] is not None and not venv._steppers[0].resets
     venv.close()
