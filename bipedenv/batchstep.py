@@ -840,6 +840,17 @@ def _phase_tables(env: Any) -> tuple[np.ndarray, np.ndarray]:
     return np.array(src, dtype=np.int64), np.array(index, dtype=np.int64)
 
 
+_FALL_TABLES: dict[tuple[str, ...], np.ndarray] = {}
+
+
+def _fall_table(names: tuple[str, ...]) -> np.ndarray:
+    """``names`` as an object array, one per distinct tuple (envs of one model share it)."""
+    table = _FALL_TABLES.get(names)
+    if table is None:
+        table = _FALL_TABLES[names] = np.array(names, dtype=object)
+    return table
+
+
 class BatchStepper:
     """Steps one env of a batch through :func:`_step_packed` (:func:`_step_env` on a table
     of the env's arrays, bound once) into the batch's arrays.
@@ -863,6 +874,7 @@ class BatchStepper:
         phys = env.physics
         self._fall_names = ("", "sim_unstable", "trunk_height", "trunk_pitch") + tuple(
             f"contact:{env.model.geom(g).name}" for g in range(env.model.ngeom))
+        self._fall_table = _fall_table(self._fall_names)
         self._phase_cache: dict[tuple[float, ...], tuple[str, ...]] = {}
         self._foot_flags = np.zeros(phys.foot_geom_ids.size)  # 1.0: touching
         nu = env.model.nu
@@ -1084,11 +1096,11 @@ class BatchStepper:
             self._leg.append(np.array([ip[R_D_ST_HIP], ip[R_D_ST_KNEE]], dtype=np.intp))
         self._nj = env.physics.joint_qpos.size
 
-    def reset(self, row: int, obs: np.ndarray, rec: np.ndarray) -> dict[str, Any]:
+    def reset(self, row: int, obs: np.ndarray, rec: np.ndarray) -> None:
         """``env.reset()`` (no seed, no options; only where :attr:`resets`): the same draws
         from the env's generator and the same MjData, the observation into ``obs[row]`` and
-        the reset info's numbers into ``rec[row]``; returns the reset info. The env's contact
-        scan and trunk height are left behind its MjData (:meth:`sync`)."""
+        the reset info's numbers into ``rec[row]`` (:meth:`reset_info` builds the info). The
+        env's contact scan and trunk height are left behind its MjData (:meth:`sync`)."""
         env = self.env
         env._check_open("reset")
         bound = self._bound
@@ -1116,7 +1128,6 @@ class BatchStepper:
         env._pushes.reset(rng)
         env._last_action[:] = 0.0
         env._warnings0 = env._warning_count()
-        return self.reset_info(rec[row])
 
     def reset_info(self, r: np.ndarray) -> dict[str, Any]:
         """``BipedEnv._get_reset_info()`` from a reset's record row ``r``."""
@@ -1197,48 +1208,68 @@ class BatchStepper:
         env._trunk_height = env.physics.trunk_height()
 
 
-def batched_info(steppers: list[BatchStepper], rec: np.ndarray,
-                 warnings: list[int]) -> dict[str, Any]:
+def batched_info(steppers: list[BatchStepper], rec: np.ndarray, warnings: list[int],
+                 resets: np.ndarray | None = None) -> dict[str, Any]:
     """Gymnasium's batched info of a step in which every env was stepped by its stepper
     (what ``VectorEnv._add_info`` builds from the single infos: an array per key, the same
-    dtypes, a mask ``"_" + key`` of all True)."""
-    lay = steppers[0].layout
+    dtypes, a mask ``"_" + key`` of all True). ``resets`` marks the rows of compiled resets
+    (:meth:`BatchStepper.reset`): their reward terms are zero and masked off, as
+    ``_add_info`` leaves the keys a reset info lacks."""
+    first = steppers[0]
+    lay = first.layout
     (t_time, t_x, t_xvel, t_com, t_comvel, t_grf, t_feet, t_phases, t_ref, t_push,
      t_active, t_fall, t_unstable, t_end, _, t_terms) = lay.py_starts
     n = rec.shape[0]
     ns, nf, nu = lay.n_sides, lay.n_feet, lay.nu
-    fall = np.empty(n, dtype=object)
-    phases = np.empty(n, dtype=object)
-    codes = rec[:, t_phases: t_phases + ns].tolist()
-    falls = rec[:, t_fall].tolist()
-    for i, st in enumerate(steppers):
-        fall[i] = st._fall_names[int(falls[i])]
-        phases[i] = st.phases(tuple(codes[i]))
-    # one copy of the records in column order: each scalar key's array one row of it
-    cols = np.ascontiguousarray(rec.T)
+    # One copy of the records, every array of the info a view of it (of its != 0 for the
+    # flags): a handful of numpy calls where one per key cost more than the rest of the step
+    # (this runs right after the physics, with the caches cold).
+    rows = rec.copy()
+    cols = rows.T
     flags = cols != 0.0
-    info: dict[str, Any] = {
-        "time": cols[t_time],
-        "x_position": cols[t_x],
-        "x_velocity": cols[t_xvel],
-        "com": rec[:, t_com: t_com + 2].copy(),
-        "com_velocity": rec[:, t_comvel: t_comvel + 2].copy(),
-        "grf": rec[:, t_grf: t_grf + 2 * ns].reshape(n, ns, 2).copy(),
-        "foot_contacts": rec[:, t_feet: t_feet + nf].astype(np.bool_),  # 0.0 / 1.0
-        "phases": phases,
-        "reference_torques": rec[:, t_ref: t_ref + nu].copy(),
-        "push_active": flags[t_active],
-        "push_force": rec[:, t_push: t_push + 2].copy(),
-        "fall": fall,
-        "sim_unstable": flags[t_unstable],
-        "terrain_end": flags[t_end],
-        "mujoco_warnings": np.array(warnings, dtype=int),
-    }
-    for k, name in enumerate(TERMS):
-        info[name] = cols[t_terms + k]
-    masks = np.ones((len(info), n), dtype=np.bool_)
+    if all(st._fall_table is first._fall_table for st in steppers):
+        fall = first._fall_table[cols[t_fall].astype(np.intp)]  # a new object array
+    else:
+        fall = np.empty(n, dtype=object)
+        for i, st in enumerate(steppers):
+            fall[i] = st._fall_names[int(cols[t_fall, i])]
+    phases = np.empty(n, dtype=object)
+    if any(st._in_loop for st in steppers):
+        codes = rec[:, t_phases: t_phases + ns].tolist()
+        for i, st in enumerate(steppers):
+            phases[i] = st.phases(tuple(codes[i]))
+    else:
+        phases[:] = _no_phases(n)  # () for each env, element by element
+    values = [
+        cols[t_time], cols[t_x], cols[t_xvel], rows[:, t_com: t_com + 2],
+        rows[:, t_comvel: t_comvel + 2], rows[:, t_grf: t_grf + 2 * ns].reshape(n, ns, 2),
+        flags[t_feet: t_feet + nf].T, phases, rows[:, t_ref: t_ref + nu], flags[t_active],
+        rows[:, t_push: t_push + 2], fall, flags[t_unstable], flags[t_end],
+        np.array(warnings, dtype=int), *cols[t_terms: t_terms + len(TERMS)]]
+    masks = np.ones((len(values), n), dtype=np.bool_)
+    if resets is not None:
+        masks[len(values) - len(TERMS):, resets] = False
     out: dict[str, Any] = {}
-    for k, (key, value) in enumerate(info.items()):
+    for key, mask_key, value, mask in zip(_INFO_KEYS, _MASK_KEYS, values, masks, strict=True):
         out[key] = value
-        out["_" + key] = masks[k]
+        out[mask_key] = mask
     return out
+
+
+_INFO_KEYS: tuple[str, ...] = (
+    "time", "x_position", "x_velocity", "com", "com_velocity", "grf", "foot_contacts",
+    "phases", "reference_torques", "push_active", "push_force", "fall", "sim_unstable",
+    "terrain_end", "mujoco_warnings", *TERMS)
+_MASK_KEYS = tuple("_" + key for key in _INFO_KEYS)
+_NO_PHASES: dict[int, np.ndarray] = {}
+
+
+def _no_phases(n: int) -> np.ndarray:
+    """An object array of n empty tuples (cached per n; copied into each info)."""
+    table = _NO_PHASES.get(n)
+    if table is None:
+        table = np.empty(n, dtype=object)
+        for i in range(n):
+            table[i] = ()
+        _NO_PHASES[n] = table
+    return table

@@ -158,6 +158,7 @@ class BipedVectorEnv(VectorEnv):
             batchstep.BatchStepper(env, layout) if compiled_step and batchstep.supports(env)
             else None for env in self.envs]
         self.compiled_step = any(st is not None for st in self._steppers)
+        self._all_compiled = all(st is not None for st in self._steppers)
         # The compiled steps' info, one record row per env (columns: batchstep.Layout), and
         # their MuJoCo warning counts; an env's entry of _infos is None while its info is
         # its row.
@@ -166,6 +167,9 @@ class BipedVectorEnv(VectorEnv):
         # The env's Python-side contact scan and trunk height are behind its MjData (the
         # compiled step does not write them): synced before anyone reaches into the env.
         self._stale = [False] * n
+        # An env whose record row is a compiled autoreset's (its info: the reset info, no
+        # reward terms), not a step's.
+        self._reset_rows = np.zeros(n, dtype=np.bool_)
         self.max_episode_steps = self._max_episode_steps  # the compiled steps apply it
         self._pool = Team(self.num_threads) if self.num_threads > 1 else None
         self._has_reset = False
@@ -224,6 +228,7 @@ class BipedVectorEnv(VectorEnv):
                                                  self._elapsed, self._done)
                 self._stale[i] = True
                 self._infos[i] = None
+                self._reset_rows[i] = False
                 if same_step and self._done[i]:
                     self._final[i] = (self._obs[i].copy(), self._info_of(i))
                     self._autoreset(i)
@@ -257,7 +262,10 @@ class BipedVectorEnv(VectorEnv):
         env's Python-side contact scan then lags its MjData), else by ``env.reset()``."""
         stepper = self._steppers[i]
         if stepper is not None and stepper.resets:
-            self._infos[i] = stepper.reset(i, self._obs, self._rec)
+            stepper.reset(i, self._obs, self._rec)  # its info: record row i
+            self._infos[i] = None
+            self._reset_rows[i] = True
+            self._warnings[i] = 0
             self._stale[i] = True
         else:
             self._obs[i], self._infos[i] = self.envs[i].reset()
@@ -269,6 +277,7 @@ class BipedVectorEnv(VectorEnv):
             if mask is not None and not mask[i]:
                 continue
             self._obs[i], self._infos[i] = self.envs[i].reset(seed=seeds[i], options=options)
+            self._reset_rows[i] = False
             self._stale[i] = False
             self._rewards[i] = 0.0
             self._terminated[i] = self._truncated[i] = self._done[i] = False
@@ -323,7 +332,8 @@ class BipedVectorEnv(VectorEnv):
         if info is None:
             stepper = self._steppers[i]
             assert stepper is not None
-            info = self._infos[i] = stepper.info(self._rec[i], self._warnings[i])
+            info = self._infos[i] = (stepper.reset_info(self._rec[i]) if self._reset_rows[i]
+                                     else stepper.info(self._rec[i], self._warnings[i]))
         return info
 
     def _info_list(self) -> list[dict[str, Any]]:
@@ -380,8 +390,8 @@ class BipedVectorEnv(VectorEnv):
         record rows when every env took a compiled step and none has a final observation,
         one array per key when every env has the same keys and no final observation (almost
         every step), env by env otherwise."""
-        no_final = all(f is None for f in self._final)
-        if no_final and all(st is not None for st in self._steppers):
+        no_final = self._final.count(None) == self.num_envs
+        if no_final and self._all_compiled:
             infos = self._patched_batch_info()  # record rows, patched where an env holds a dict
             if infos is not None:
                 return infos
@@ -416,7 +426,8 @@ class BipedVectorEnv(VectorEnv):
 
     def _patched_batch_info(self) -> dict[str, Any] | None:
         """The batched info of a step in which some envs hold an info dict (a NEXT_STEP
-        reset's, or one already built from its record) and the rest only their record rows:
+        reset's, or one already built from its record) and the rest only their record rows
+        (a step's, or a compiled reset's: its reward terms zero and masked off):
         the record-row arrays with those envs' rows overwritten from their dicts, a key a
         dict lacks (a reset has no reward terms) zero and masked off, as ``_add_info`` leaves
         it. Only where each dict's keys are the record keys' leading run in order (then
@@ -424,11 +435,17 @@ class BipedVectorEnv(VectorEnv):
         Without it, a step with any reset went env by env through ``_add_info`` — about a
         third of the torque probe's GIL-holding time (a fall every ~25 steps in each of 8
         envs)."""
-        dicts = [(i, info) for i, info in enumerate(self._infos) if info is not None]
-        if len(dicts) == self.num_envs:  # no record row: its keys would be the dicts' only
-            return None
+        infos, n = self._infos, self.num_envs
+        dicts = ([] if infos.count(None) == n else
+                 [(i, info) for i, info in enumerate(infos) if info is not None])
+        resets = self._reset_rows
+        any_reset = bool(resets.any())
+        if len(dicts) + (int(np.count_nonzero(resets)) if any_reset else 0) >= n:
+            return None  # no step's record row: the keys would be the resets' only
         out = batchstep.batched_info(self._steppers,  # type: ignore[arg-type]
-                                     self._rec, self._warnings)
+                                     self._rec, self._warnings, resets if any_reset else None)
+        if not dicts:
+            return out
         keys = list(out)[::2]  # key, "_" + key, ...
         for i, info in dicts:
             names = list(info)

@@ -467,7 +467,8 @@ def test_the_compiled_reset_is_env_reset(kwargs: dict[str, Any]) -> None:
             act = rng.uniform(-0.3, 0.3, env.action_space.shape)
             env.step(act)
             twin.step(act)
-        info = stepper.reset(0, venv._obs, venv._rec)
+        stepper.reset(0, venv._obs, venv._rec)
+        info = stepper.reset_info(venv._rec[0])
         obs, single = twin.reset()
         np.testing.assert_array_equal(venv._obs[0], obs)
         assert list(info) == list(single)
@@ -501,4 +502,25 @@ def test_the_compiled_reset_is_env_reset(kwargs: dict[str, Any]) -> None:
 def test_the_compiled_reset_leaves_out_what_it_cannot_reproduce(kwargs: dict[str, Any]) -> None:
     venv = BipedVectorEnv(num_envs=1, num_threads=1, **kwargs)
     assert venv._steppers[0] is not None and not venv._steppers[0].resets
+    venv.close()
+
+
+def test_a_step_in_which_every_env_resets_has_no_reward_terms() -> None:
+    """All envs end together (the time limit), so the next step only resets (compiled resets):
+    its info is the reset infos' keys alone, as ``_add_info`` builds it."""
+    venv = BipedVectorEnv(num_envs=3, num_threads=2, max_episode_steps=3, action_mode="torque")
+    venv.reset(seed=1)
+    for _ in range(3):
+        venv.step(np.zeros((3, 6)))
+    assert venv._done.all() and all(st.resets for st in venv._steppers)
+    _, reward, _, _, info = venv.step(np.zeros((3, 6)))
+    assert venv._reset_rows.all() and not reward.any()
+    expected = _add_info_env_by_env(venv)
+    assert list(info) == list(expected) and "reward_alive" not in info
+    for key, value in expected.items():
+        assert info[key].dtype == value.dtype, key
+        for i in range(3):
+            assert_same_value(info[key][i], value[i], f"{key}[{i}]")
+    _, _, _, _, info = venv.step(np.zeros((3, 6)))  # a step again: the terms are back
+    assert info["_reward_alive"].all()
     venv.close()
