@@ -71,20 +71,22 @@ def _positive_int(name: str, value: Any) -> int:
 
 
 class _Indices:
-    """0 .. n-1 handed out once each to whichever thread asks next."""
+    """The env indices ``order`` (default 0 .. n-1) handed out once each to whichever thread
+    asks next."""
 
-    def __init__(self, n: int) -> None:
+    def __init__(self, n: int, order: Sequence[int] | None = None) -> None:
         self._next = itertools.count()
         self._n = n
+        self._order = order
 
     def __iter__(self) -> _Indices:
         return self
 
     def __next__(self) -> int:
-        i = next(self._next)
+        i = next(self._next)  # atomic under the GIL: each index goes to one thread
         if i >= self._n:
             raise StopIteration
-        return i
+        return i if self._order is None else self._order[i]
 
 
 def _autoreset_mode(value: Any) -> AutoresetMode:
@@ -190,19 +192,19 @@ class BipedVectorEnv(VectorEnv):
                 stepper.set_limit(self._max_episode_steps)
 
     # --- the batch, per slice ----------------------------------------------------------------
-    def _run(self, work: Any, *args: Any) -> None:
-        """``work(indices, *args)`` over all envs; exceptions re-raised here.
+    def _run(self, work: Any, *args: Any, order: Sequence[int] | None = None) -> None:
+        """``work(indices, *args)`` over all envs (in ``order``, default 0 .. n-1);
+        exceptions re-raised here.
 
         With a team (the caller and its workers), each thread takes the next env index from a
         shared counter until none is left (not a fixed slice each): a thread whose envs ran
-        short (a walking robot is cheaper than a fallen one, a reset dearer than a step) takes
-        over the rest instead of idling at the end of the batch step. Which thread steps an
+        short (a walking robot is cheaper than a fallen one) takes over the rest instead of
+        idling at the end of the batch step. Which thread steps an
         env changes nothing in it."""
         if self._pool is None:
-            work(range(self.num_envs), *args)
+            work(range(self.num_envs) if order is None else order, *args)
             return
-        # next() on a shared itertools.count is atomic under the GIL
-        indices = _Indices(self.num_envs)
+        indices = _Indices(self.num_envs, order)
         self._pool.run(lambda: work(indices, *args))
 
     def _step_slice(self, indices: Iterable[int], actions: np.ndarray, act64: np.ndarray,
@@ -324,7 +326,13 @@ class BipedVectorEnv(VectorEnv):
         # the compiled step's rows: float64, as the single env's _check_action converts them
         act64 = (np.ascontiguousarray(act, dtype=np.float64) if self.compiled_step
                  else act)
-        self._run(self._step_slice, act, act64, self.autoreset_mode if mode is None else mode)
+        mode = self.autoreset_mode if mode is None else mode
+        order = None
+        if self._pool is not None and mode is AutoresetMode.NEXT_STEP and self._done.any():
+            # the envs that only reset last: a compiled reset is a fraction of a step, so the
+            # thread that finishes its steps first takes them and the batch ends more evenly
+            order = np.argsort(self._done, kind="stable").tolist()
+        self._run(self._step_slice, act, act64, mode, order=order)
 
     def _info_of(self, i: int) -> dict[str, Any]:
         """Env i's info dict of the last step (built from its record row when it has one)."""
