@@ -11,7 +11,13 @@ the robots fall every few dozen policy steps):
   out): the compiled kernel call, the resets, the batched info, the rest;
 - the compiled torque step against ``mj_step(nstep=frame_skip)`` from the same start states,
   1 thread: the cost of what the kernel adds per policy step (info read-outs, contact scan,
-  observation, reward, fall check).
+  observation, reward, fall check);
+- with ``--ceiling SECONDS``, on 2 threads: the batched torque env and raw ``mj_step``
+  replaying its recorded workload with a barrier after every batch step (8 recorded policy
+  steps, each on its own MjData, the two threads taking the next; the batched env's thread
+  team), each as a fraction of the plain replay (no barrier: ``bench-speed --batched``'s raw
+  row), medians and quartiles of interleaved rounds of SECONDS per probe. The barrier row is
+  what any vector env that returns every step gets at best.
 """
 
 from __future__ import annotations
@@ -29,9 +35,13 @@ from bipedenv.batched_throughput import (
     N_ENVS,
     PROBE_BATCH_STEPS,
     _physics_probe,
+    _rate,
+    _raw_threads,
+    _record,
     _torque_actions,
 )
 from bipedenv.models import ROBOTS
+from bipedenv.team import Team
 from bipedenv.vector import BipedVectorEnv
 
 _clock = time.thread_time
@@ -128,13 +138,64 @@ def kernel_over_raw(robot: str, repeats: int = 300) -> tuple[float, float, float
     return kernel / raw, kernel / n * 1e6, raw / n * 1e6
 
 
+def barrier_ceiling(robot: str, seconds: float, rounds: int = 15
+                    ) -> dict[str, tuple[float, float, float]]:
+    """(median, 25th, 75th percentile) over ``rounds`` of each probe's rate over the plain raw
+    replay's in the same round: the batched torque env and the raw replay with a barrier per
+    batch step, both on 2 threads."""
+    venv = BipedVectorEnv(num_envs=N_ENVS, num_threads=2, robot=robot, action_mode="torque",
+                          max_episode_steps=1000)
+    team = Team(2)
+    try:
+        venv.reset(seed=0)
+        states, ctrls = _record(venv)
+        venv.reset(seed=0)
+        model = venv.envs[0].model
+        fs = ctrls.shape[1]
+        datas = [mujoco.MjData(model) for _ in range(N_ENVS)]
+        batches = len(states) // N_ENVS
+
+        def barrier() -> int:
+            for b in range(batches):
+                todo = iter(range(N_ENVS))  # next() on it is atomic under the GIL
+
+                def job(b: int = b, todo: Iterator[int] = todo) -> None:
+                    for j in todo:
+                        i, data = b * N_ENVS + j, datas[j]
+                        mujoco.mj_setState(model, data, states[i], _STATE)
+                        data.ctrl[:] = ctrls[i, 0]
+                        mujoco.mj_step(model, data, nstep=fs)
+
+                team.run(job)
+            return batches * N_ENVS * fs
+
+        probes = {"raw": _raw_threads(model, states, ctrls, 2), "barrier": barrier,
+                  "batched": _physics_probe(venv, _torque_actions(venv.action_space.shape))}
+        ratios: dict[str, list[float]] = {"barrier": [], "batched": []}
+        for _ in range(rounds):
+            rates = {name: _rate(probe, seconds) for name, probe in probes.items()}
+            for name in ratios:
+                ratios[name].append(rates[name] / rates["raw"])
+        return {name: (float(np.median(r)), float(np.percentile(r, 25)),
+                       float(np.percentile(r, 75))) for name, r in ratios.items()}
+    finally:
+        team.close()
+        venv.close()
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--steps", type=int, default=2000, help="batch steps per probe")
     parser.add_argument("--robots", nargs="+", default=list(ROBOTS), choices=list(ROBOTS))
+    parser.add_argument("--ceiling", type=float, default=0.0, metavar="SECONDS",
+                        help="also the 2-thread barrier ceiling, SECONDS per probe and round")
+    parser.add_argument("--rounds", type=int, default=15, help="rounds of --ceiling")
     args = parser.parse_args(argv)
     if args.steps < 1:
         parser.error(f"--steps must be >= 1, got {args.steps}")
+    if args.ceiling < 0 or args.rounds < 1:
+        parser.error(f"--ceiling must be >= 0 and --rounds >= 1, got {args.ceiling}, "
+                     f"{args.rounds}")
     print(f"torque mode, N = {N_ENVS} envs, 1 thread, {args.steps} batch steps; "
           "shares of this thread's CPU time\n")
     print("| robot | reset steps | episode (policy steps) | kernel call | resets | batched info "
@@ -147,6 +208,15 @@ def main(argv: list[str] | None = None) -> None:
         print(f"| {robot} | {share:.1%} | {length:.1f} | {parts['kernel call']:.1%} | "
               f"{parts['resets']:.1%} | {parts['batched info']:.1%} | {parts['the rest']:.1%} "
               f"| {ratio:.2f} | {k_us:.0f} | {r_us:.0f} |")
+    if args.ceiling > 0:
+        print(f"\n2 threads, over raw mj_step replaying the same workload without a barrier; "
+              f"medians [quartiles] of {args.rounds} interleaved rounds of {args.ceiling:g} s\n")
+        print("| robot | raw mj_step, barrier per batch step | batched torque env |")
+        print("|---|---:|---:|")
+        for robot in args.robots:
+            c = barrier_ceiling(robot, args.ceiling, args.rounds)
+            cells = [f"{m:.3f} [{lo:.3f}-{hi:.3f}]" for m, lo, hi in (c["barrier"], c["batched"])]
+            print(f"| {robot} | {cells[0]} | {cells[1]} |")
 
 
 if __name__ == "__main__":

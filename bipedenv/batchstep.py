@@ -42,8 +42,8 @@ from bipedenv.envs import base
 from bipedenv.envs.reference import Reference
 from bipedenv.steploop import call_d_d, call_dd_d, call_md, load_i32
 
-__all__ = ["AVAILABLE", "BatchStepper", "Layout", "batched_info", "interp", "pairwise_sum",
-           "supports"]
+__all__ = ["AVAILABLE", "BatchStepper", "InfoDraft", "Layout", "batched_info", "interp",
+           "pairwise_sum", "supports", "supports_reset"]
 
 _EXP = steploop.c_function("exp") if steploop.AVAILABLE else 0
 _POW = steploop.c_function("pow") if steploop.AVAILABLE else 0
@@ -1208,52 +1208,77 @@ class BatchStepper:
         env._trunk_height = env.physics.trunk_height()
 
 
+class InfoDraft:
+    """Gymnasium's batched info of a batch step of compiled steps, before its values: every
+    array allocated (views of one record buffer, and of its ``!= 0`` flags) and the dict
+    built, so that :meth:`fill` is a handful of numpy calls. The batched env drafts it in
+    the tail of a batch step, on the thread that runs out of envs first while another is
+    still in its GIL-free step (``BipedVectorEnv._step_all``)."""
+
+    def __init__(self, steppers: list[BatchStepper], n: int) -> None:
+        first = steppers[0]
+        lay = first.layout
+        (t_time, t_x, t_xvel, t_com, t_comvel, t_grf, t_feet, t_phases, t_ref, t_push,
+         t_active, t_fall, t_unstable, t_end, _, t_terms) = lay.py_starts
+        ns, nf, nu = lay.n_sides, lay.n_feet, lay.nu
+        self._steppers = steppers
+        self._t_fall, self._t_phases, self._ns = t_fall, t_phases, ns
+        self._table = (first._fall_table if all(st._fall_table is first._fall_table
+                                                for st in steppers) else None)
+        self._in_loop = any(st._in_loop for st in steppers)
+        self.rows = rows = np.empty((n, lay.width))
+        cols = rows.T
+        self.flags = flags = np.empty((lay.width, n), dtype=np.bool_)
+        self.fall = np.empty(n, dtype=object)
+        self.phases = np.empty(n, dtype=object)
+        if not self._in_loop:
+            self.phases[:] = _no_phases(n)  # () for each env, element by element
+        self.warnings = np.empty(n, dtype=int)
+        values = [
+            cols[t_time], cols[t_x], cols[t_xvel], rows[:, t_com: t_com + 2],
+            rows[:, t_comvel: t_comvel + 2], rows[:, t_grf: t_grf + 2 * ns].reshape(n, ns, 2),
+            flags[t_feet: t_feet + nf].T, self.phases, rows[:, t_ref: t_ref + nu],
+            flags[t_active], rows[:, t_push: t_push + 2], self.fall, flags[t_unstable],
+            flags[t_end], self.warnings, *cols[t_terms: t_terms + len(TERMS)]]
+        self.masks = masks = np.ones((len(values), n), dtype=np.bool_)
+        self._terms = len(values) - len(TERMS)
+        self.info: dict[str, Any] = {}
+        for key, mask_key, value, mask in zip(_INFO_KEYS, _MASK_KEYS, values, masks,
+                                              strict=True):
+            self.info[key] = value
+            self.info[mask_key] = mask
+
+    def fill(self, rec: np.ndarray, warnings: list[int],
+             resets: np.ndarray | None = None) -> dict[str, Any]:
+        """The info of records ``rec`` and warning counts ``warnings`` (``resets``: the rows of
+        compiled resets, whose reward terms are zero and masked off, as ``_add_info`` leaves
+        the keys a reset info lacks). A draft is filled once."""
+        rows = self.rows
+        np.copyto(rows, rec)
+        np.not_equal(rows.T, 0.0, out=self.flags)
+        codes = rows[:, self._t_fall].astype(np.intp)
+        if self._table is not None:
+            np.take(self._table, codes, out=self.fall)
+        else:
+            for i, st in enumerate(self._steppers):
+                self.fall[i] = st._fall_names[codes[i]]
+        if self._in_loop:
+            ns, t = self._ns, self._t_phases
+            phase_codes = rows[:, t: t + ns].tolist()
+            for i, st in enumerate(self._steppers):
+                self.phases[i] = st.phases(tuple(phase_codes[i]))
+        self.warnings[:] = warnings
+        if resets is not None:
+            self.masks[self._terms:, resets] = False
+        return self.info
+
+
 def batched_info(steppers: list[BatchStepper], rec: np.ndarray, warnings: list[int],
                  resets: np.ndarray | None = None) -> dict[str, Any]:
     """Gymnasium's batched info of a step in which every env was stepped by its stepper
     (what ``VectorEnv._add_info`` builds from the single infos: an array per key, the same
-    dtypes, a mask ``"_" + key`` of all True). ``resets`` marks the rows of compiled resets
-    (:meth:`BatchStepper.reset`): their reward terms are zero and masked off, as
-    ``_add_info`` leaves the keys a reset info lacks."""
-    first = steppers[0]
-    lay = first.layout
-    (t_time, t_x, t_xvel, t_com, t_comvel, t_grf, t_feet, t_phases, t_ref, t_push,
-     t_active, t_fall, t_unstable, t_end, _, t_terms) = lay.py_starts
-    n = rec.shape[0]
-    ns, nf, nu = lay.n_sides, lay.n_feet, lay.nu
-    # One copy of the records, every array of the info a view of it (of its != 0 for the
-    # flags): a handful of numpy calls where one per key cost more than the rest of the step
-    # (this runs right after the physics, with the caches cold).
-    rows = rec.copy()
-    cols = rows.T
-    flags = cols != 0.0
-    if all(st._fall_table is first._fall_table for st in steppers):
-        fall = first._fall_table[cols[t_fall].astype(np.intp)]  # a new object array
-    else:
-        fall = np.empty(n, dtype=object)
-        for i, st in enumerate(steppers):
-            fall[i] = st._fall_names[int(cols[t_fall, i])]
-    phases = np.empty(n, dtype=object)
-    if any(st._in_loop for st in steppers):
-        codes = rec[:, t_phases: t_phases + ns].tolist()
-        for i, st in enumerate(steppers):
-            phases[i] = st.phases(tuple(codes[i]))
-    else:
-        phases[:] = _no_phases(n)  # () for each env, element by element
-    values = [
-        cols[t_time], cols[t_x], cols[t_xvel], rows[:, t_com: t_com + 2],
-        rows[:, t_comvel: t_comvel + 2], rows[:, t_grf: t_grf + 2 * ns].reshape(n, ns, 2),
-        flags[t_feet: t_feet + nf].T, phases, rows[:, t_ref: t_ref + nu], flags[t_active],
-        rows[:, t_push: t_push + 2], fall, flags[t_unstable], flags[t_end],
-        np.array(warnings, dtype=int), *cols[t_terms: t_terms + len(TERMS)]]
-    masks = np.ones((len(values), n), dtype=np.bool_)
-    if resets is not None:
-        masks[len(values) - len(TERMS):, resets] = False
-    out: dict[str, Any] = {}
-    for key, mask_key, value, mask in zip(_INFO_KEYS, _MASK_KEYS, values, masks, strict=True):
-        out[key] = value
-        out[mask_key] = mask
-    return out
+    dtypes, a mask ``"_" + key`` of all True; ``resets``: :meth:`InfoDraft.fill`'s)."""
+    return InfoDraft(steppers, rec.shape[0]).fill(rec, warnings, resets)
 
 
 _INFO_KEYS: tuple[str, ...] = (

@@ -161,6 +161,7 @@ class BipedVectorEnv(VectorEnv):
             else None for env in self.envs]
         self.compiled_step = any(st is not None for st in self._steppers)
         self._all_compiled = all(st is not None for st in self._steppers)
+        self._draft: batchstep.InfoDraft | None = None  # the next info's, drafted in a tail
         # The compiled steps' info, one record row per env (columns: batchstep.Layout), and
         # their MuJoCo warning counts; an env's entry of _infos is None while its info is
         # its row.
@@ -192,7 +193,8 @@ class BipedVectorEnv(VectorEnv):
                 stepper.set_limit(self._max_episode_steps)
 
     # --- the batch, per slice ----------------------------------------------------------------
-    def _run(self, work: Any, *args: Any, order: Sequence[int] | None = None) -> None:
+    def _run(self, work: Any, *args: Any, order: Sequence[int] | None = None,
+             tail: Any = None) -> None:
         """``work(indices, *args)`` over all envs (in ``order``, default 0 .. n-1);
         exceptions re-raised here.
 
@@ -200,12 +202,22 @@ class BipedVectorEnv(VectorEnv):
         shared counter until none is left (not a fixed slice each): a thread whose envs ran
         short (a walking robot is cheaper than a fallen one) takes over the rest instead of
         idling at the end of the batch step. Which thread steps an
-        env changes nothing in it."""
+        env changes nothing in it. ``tail()`` runs on the first thread to run out of envs
+        (while the others finish theirs) or, without a team, at the end."""
         if self._pool is None:
             work(range(self.num_envs) if order is None else order, *args)
+            if tail is not None:
+                tail()
             return
         indices = _Indices(self.num_envs, order)
-        self._pool.run(lambda: work(indices, *args))
+        finished = itertools.count()
+
+        def job() -> None:
+            work(indices, *args)
+            if tail is not None and next(finished) == 0:
+                tail()
+
+        self._pool.run(job)
 
     def _step_slice(self, indices: Iterable[int], actions: np.ndarray, act64: np.ndarray,
                     mode: AutoresetMode) -> None:
@@ -319,7 +331,9 @@ class BipedVectorEnv(VectorEnv):
         self._step_all(actions, mode)
         return self._obs, self._rewards, self._terminated, self._truncated, self._info_list()
 
-    def _step_all(self, actions: Any, mode: AutoresetMode | None) -> None:
+    def _step_all(self, actions: Any, mode: AutoresetMode | None, draft: bool = False) -> None:
+        """Step every env; ``draft``: the caller builds Gymnasium's batched info next (drafted
+        in the batch step's tail)."""
         if not self._has_reset:
             raise RuntimeError("call reset() before step()")
         act = self._check_actions(actions)
@@ -332,7 +346,16 @@ class BipedVectorEnv(VectorEnv):
             # the envs that only reset last: a compiled reset is a fraction of a step, so the
             # thread that finishes its steps first takes them and the batch ends more evenly
             order = np.argsort(self._done, kind="stable").tolist()
-        self._run(self._step_slice, act, act64, mode, order=order)
+        self._draft = None
+        self._run(self._step_slice, act, act64, mode, order=order,
+                  tail=self._draft_info if draft and self._all_compiled else None)
+
+    def _draft_info(self) -> None:
+        """The next batched info's arrays and dict, before the values (batchstep.InfoDraft):
+        Python that overlaps the other threads' last GIL-free steps instead of following
+        the batch step."""
+        self._draft = batchstep.InfoDraft(self._steppers,  # type: ignore[arg-type]
+                                          self.num_envs)
 
     def _info_of(self, i: int) -> dict[str, Any]:
         """Env i's info dict of the last step (built from its record row when it has one)."""
@@ -389,7 +412,7 @@ class BipedVectorEnv(VectorEnv):
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
                                           dict[str, Any]]:
-        self._step_all(actions, None)
+        self._step_all(actions, None, draft=True)
         return (self._obs.copy(), self._rewards.copy(), self._terminated.copy(),
                 self._truncated.copy(), self._batch_infos())
 
@@ -450,8 +473,10 @@ class BipedVectorEnv(VectorEnv):
         any_reset = bool(resets.any())
         if len(dicts) + (int(np.count_nonzero(resets)) if any_reset else 0) >= n:
             return None  # no step's record row: the keys would be the resets' only
-        out = batchstep.batched_info(self._steppers,  # type: ignore[arg-type]
-                                     self._rec, self._warnings, resets if any_reset else None)
+        draft, self._draft = self._draft, None
+        if draft is None:
+            draft = batchstep.InfoDraft(self._steppers, n)  # type: ignore[arg-type]
+        out = draft.fill(self._rec, self._warnings, resets if any_reset else None)
         if not dicts:
             return out
         keys = list(out)[::2]  # key, "_" + key, ...
