@@ -2,8 +2,8 @@
 
     python benchmarks/torque_parts.py [--steps 2000] [--robots seven_link five_link]
 
-Per robot, with ``bench-speed --batched``'s torque probe (N = 8 envs, small random torques, so
-the robots fall every few dozen policy steps):
+Per robot, with ``bench-speed --batched``'s torque probe (N = 8 envs, small random torques drawn
+before timing, so the robots fall every few dozen policy steps):
 
 - the reset share: the fraction of sub-env steps that are a NEXT_STEP reset (no physics), and
   the mean episode length in policy steps;
@@ -38,7 +38,7 @@ from bipedenv.batched_throughput import (
     _rate,
     _raw_threads,
     _record,
-    _torque_actions,
+    _torque_cycle,
 )
 from bipedenv.models import ROBOTS
 from bipedenv.team import Team
@@ -74,7 +74,7 @@ def reset_share(robot: str, steps: int) -> tuple[float, float]:
     """(share of sub-env steps that only reset, mean episode length in policy steps), counted
     as ``bench-speed --batched``'s torque probe counts physics steps."""
     with _torque_env(robot) as venv:
-        probe = _physics_probe(venv, _torque_actions(venv.action_space.shape))
+        probe = _physics_probe(venv, _torque_cycle(venv.action_space.shape))
         calls = max(steps // PROBE_BATCH_STEPS, 1)
         stepped = sum(probe() for _ in range(calls)) // venv.envs[0].frame_skip
         total = PROBE_BATCH_STEPS * calls * N_ENVS
@@ -84,7 +84,7 @@ def reset_share(robot: str, steps: int) -> tuple[float, float]:
 def step_parts(robot: str, steps: int) -> dict[str, float]:
     """Shares of a 1-thread batch step's CPU time: kernel call, resets, info, the rest."""
     with _torque_env(robot) as venv:
-        act = _torque_actions(venv.action_space.shape)
+        act = _torque_cycle(venv.action_space.shape)
         acc = {"kernel call": 0.0, "resets": 0.0, "batched info": 0.0}
         for env in venv.envs:  # an autoreset is the stepper's compiled reset where it has one
             env.reset = _timed(acc, "resets", env.reset)  # type: ignore[method-assign]
@@ -170,7 +170,7 @@ def barrier_ceiling(robot: str, seconds: float, rounds: int = 15
             return batches * N_ENVS * fs
 
         probes = {"raw": _raw_threads(model, states, ctrls, 2), "barrier": barrier,
-                  "batched": _physics_probe(venv, _torque_actions(venv.action_space.shape))}
+                  "batched": _physics_probe(venv, _torque_cycle(venv.action_space.shape))}
         ratios: dict[str, list[float]] = {"barrier": [], "batched": []}
         for _ in range(rounds):
             rates = {name: _rate(probe, seconds) for name, probe in probes.items()}

@@ -14,7 +14,9 @@ ratios, as in :mod:`bipedenv.throughput`):
 - torque mode: the batched env (N = 8, 2 threads) against raw ``mj_step`` replaying the same
   workload (the states before each policy step and its torques, recorded from the batched
   env's own sub-envs) on 2 threads, and ``mujoco.rollout`` on 2 threads over that workload
-  (one C call: the limit row); physics steps/s.
+  (one C call: the limit row); physics steps/s. The batched torque rows take small random
+  torques drawn before timing (:func:`_torque_cycle`); the row "actions drawn per step"
+  draws each batch in the loop, as these rows did until 2026-12-18.
 - the serial fraction s: the share of a 1-thread batched step spent holding the GIL, timed in
   place in the thread's CPU time (other load on the machine drops out): outside the GIL-free
   physics loop (per-env step), or outside the compiled whole-step call less numba's dispatch
@@ -79,6 +81,20 @@ def _torque_actions(shape: tuple[int, ...], seed: int = 0) -> Callable[[], np.nd
     """Small random torques (falls reset the env), as bipedenv.throughput's torque probe."""
     rng = np.random.default_rng(seed)
     return lambda: (0.05 * rng.uniform(-1, 1, shape)).astype(np.float32)
+
+
+TORQUE_CYCLE = 256  # batches of the torque rows' drawn-before actions
+
+
+def _torque_cycle(shape: tuple[int, ...], seed: int = 0) -> Callable[[], np.ndarray]:
+    """The first :data:`TORQUE_CYCLE` batches of :func:`_torque_actions`, drawn before timing
+    and handed out in turn: the torque rows time the env, not the probe's generator (drawing
+    a batch in the loop, three numpy calls on cold caches, cost the row a few points here;
+    the raw replay rows replay recorded torques)."""
+    draw = _torque_actions(shape, seed)
+    cycle = [draw() for _ in range(TORQUE_CYCLE)]
+    turn = iter(range(1 << 62))
+    return lambda: cycle[next(turn) % TORQUE_CYCLE]
 
 
 def _zeros(shape: tuple[int, ...]) -> Callable[[], np.ndarray]:
@@ -363,14 +379,20 @@ def _robot_rows(robot: str, seconds: float, rounds: int, ppo: bool) -> dict[str,
     states, ctrls = _record(torque)
     torque.reset(seed=0)
     probes["batched torque x2 threads"] = _physics_probe(
-        torque, _torque_actions(torque.action_space.shape))
+        torque, _torque_cycle(torque.action_space.shape))
+    drawn = BipedVectorEnv(num_envs=N_ENVS, num_threads=THREADS, robot=robot,
+                           action_mode="torque", max_episode_steps=1000)
+    drawn.reset(seed=0)
+    closers.append(drawn)
+    probes["batched torque x2 threads, actions drawn per step"] = _physics_probe(
+        drawn, _torque_actions(torque.action_space.shape))
     torque_old = BipedVectorEnv(num_envs=N_ENVS, num_threads=THREADS, robot=robot,
                                 action_mode="torque", max_episode_steps=1000,
                                 compiled_step=False)
     torque_old.reset(seed=0)
     closers.append(torque_old)
     probes["batched torque x2 threads, per-env step"] = _physics_probe(
-        torque_old, _torque_actions(torque.action_space.shape))
+        torque_old, _torque_cycle(torque.action_space.shape))
     model = torque.envs[0].model
     probes["raw mj_step replay x2 threads"] = _raw_threads(model, states, ctrls, THREADS)
     probes["raw mj_step replay x1 thread"] = _raw_threads(model, states, ctrls, 1)
@@ -405,6 +427,8 @@ def _robot_rows(robot: str, seconds: float, rounds: int, ppo: bool) -> dict[str,
          "raw mj_step replay x2 threads"),
         ("batched torque / rollout 2 threads", "batched torque x2 threads",
          "mujoco.rollout replay x2 threads"),
+        ("batched torque / raw 2 threads, actions drawn per step",
+         "batched torque x2 threads, actions drawn per step", "raw mj_step replay x2 threads"),
         ("raw 2 threads / 1 thread", "raw mj_step replay x2 threads",
          "raw mj_step replay x1 thread"),
         ("batched residual x2 / x1 threads, per-env step",

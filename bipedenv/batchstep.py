@@ -624,6 +624,22 @@ def _step_packed(tab: np.ndarray, ip: np.ndarray, fp: np.ndarray, row: int,
               rewards, terminated, truncated, rec, elapsed, done)
 
 
+
+@njit(cache=True)
+def finite_into(src: np.ndarray, out: np.ndarray) -> bool:
+    """``out[...] = src`` (a batch's actions into the float64 rows the steps read); whether
+    every value is finite (what ``np.isfinite(src).all()`` and a float64 copy take three
+    numpy calls for)."""
+    ok = True
+    for i in range(src.shape[0]):
+        for j in range(src.shape[1]):
+            v = np.float64(src[i, j])
+            out[i, j] = v
+            if not math.isfinite(v):
+                ok = False
+    return ok
+
+
 # --- the autoreset: BipedEnv.reset (no seed) as two compiled calls -----------------------
 # What MujocoEnv.reset -> BipedEnv.reset_model -> Reference.set_initial_state do for a gait
 # start on fixed terrain without randomisation or the reference in the loop, in their order:

@@ -162,6 +162,8 @@ class BipedVectorEnv(VectorEnv):
         self.compiled_step = any(st is not None for st in self._steppers)
         self._all_compiled = all(st is not None for st in self._steppers)
         self._draft: batchstep.InfoDraft | None = None  # the next info's, drafted in a tail
+        self._act64 = (np.zeros(self.action_space.shape) if self.compiled_step
+                       and batchstep.AVAILABLE else None)
         # The compiled steps' info, one record row per env (columns: batchstep.Layout), and
         # their MuJoCo warning counts; an env's entry of _infos is None while its info is
         # its row.
@@ -310,13 +312,20 @@ class BipedVectorEnv(VectorEnv):
         # A bad row must leave the whole batch untouched, so rows are checked before any env
         # steps. Finite floats pass at once (each env checks its row again when it steps); for
         # anything else the single env's own check raises its own message.
-        if act.dtype.kind == "f" and np.isfinite(act).all():
+        if act.dtype in (np.float32, np.float64) and self._act64 is not None and act.ndim == 2:
+            if batchstep.finite_into(act, self._act64):  # and the float64 rows, in one call
+                return act
+        elif act.dtype.kind == "f" and np.isfinite(act).all():
+            if self._act64 is not None:
+                self._act64[...] = act
             return act
         for i in range(self.num_envs):
             try:
                 self.envs[i]._check_action(act[i])
             except (TypeError, ValueError) as err:
                 raise type(err)(f"actions[{i}]: {err}") from err
+        if self._act64 is not None:
+            self._act64[...] = np.asarray(act, dtype=np.float64)
         return act
 
     def _check_open(self) -> None:
@@ -338,8 +347,8 @@ class BipedVectorEnv(VectorEnv):
             raise RuntimeError("call reset() before step()")
         act = self._check_actions(actions)
         # the compiled step's rows: float64, as the single env's _check_action converts them
-        act64 = (np.ascontiguousarray(act, dtype=np.float64) if self.compiled_step
-                 else act)
+        # (filled by the check; valid until the next step)
+        act64 = self._act64 if self._act64 is not None else act
         mode = self.autoreset_mode if mode is None else mode
         order = None
         if self._pool is not None and mode is AutoresetMode.NEXT_STEP and self._done.any():

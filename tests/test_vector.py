@@ -220,3 +220,28 @@ def test_sb3_tools_work_on_the_adapter() -> None:
     mean, _ = evaluate_policy(model, venv, n_eval_episodes=2, warn=False)
     assert np.isfinite(mean)
     venv.close()
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64, np.float16, np.int64])
+def test_actions_of_any_numeric_dtype_step_as_float64(dtype: type) -> None:
+    """The batch's actions reach the compiled steps as float64 whatever their dtype (the single
+    env's conversion): the same results as float64 actions of the same values, and an inf
+    in one row raises before any env steps."""
+    values = np.tile(np.array([0.0, 1.0, -1.0, 0.0, 1.0, 0.0]), (2, 1))
+    runs = []
+    for d in (np.float64, dtype):
+        venv = BipedVectorEnv(num_envs=2, num_threads=2, action_mode="torque")
+        venv.reset(seed=4)
+        out = [venv.step(values.astype(d))[:2] for _ in range(5)]
+        runs.append(out)
+        if np.issubdtype(d, np.floating):
+            bad = values.astype(d)
+            bad[1, 0] = np.inf
+            qpos = venv.envs[0].data.qpos.copy()
+            with pytest.raises(ValueError, match=r"actions\[1\]"):
+                venv.step(bad)
+            np.testing.assert_array_equal(venv.envs[0].data.qpos, qpos)
+        venv.close()
+    for (obs_a, rew_a), (obs_b, rew_b) in zip(*runs, strict=True):
+        np.testing.assert_array_equal(obs_a, obs_b)
+        np.testing.assert_array_equal(rew_a, rew_b)
