@@ -11,7 +11,7 @@ writes the observation row, reward, flags and a numeric record of the info into 
 arrays. It is entered through :func:`_step_packed`, which takes the ~60 arrays as one table of
 addresses (numba unboxes each argument of a call holding the GIL). :class:`BatchStepper` binds
 one env to it; the batched env builds the info from the records (:meth:`BatchStepper.info`,
-:func:`batched_info`).
+:class:`InfoDraft`).
 
 Bit for bit the single env's step: the same operations in the same order on the same values,
 reductions included (:func:`pairwise_sum` is numpy's ``add.reduce`` order, :func:`interp`
@@ -42,8 +42,8 @@ from bipedenv.envs import base
 from bipedenv.envs.reference import Reference
 from bipedenv.steploop import call_d_d, call_dd_d, call_md, load_i32
 
-__all__ = ["AVAILABLE", "BatchStepper", "InfoDraft", "Layout", "batched_info", "interp",
-           "pairwise_sum", "supports", "supports_reset"]
+__all__ = ["AVAILABLE", "BatchStepper", "InfoDraft", "Layout", "interp", "pairwise_sum",
+           "supports", "supports_reset"]
 
 _EXP = steploop.c_function("exp") if steploop.AVAILABLE else 0
 _POW = steploop.c_function("pow") if steploop.AVAILABLE else 0
@@ -905,7 +905,7 @@ class BatchStepper:
         self._pushes = False
         self._warnings0 = 0
         self._warn_idx = np.array([int(w) for w in base._UNSTABLE_WARNINGS], dtype=np.int64)
-        self.resets = AVAILABLE and _RESET_AVAILABLE and supports_reset(env)
+        self.resets = _RESET_AVAILABLE and supports_reset(env)
         if self.resets:
             self._init_reset()
 
@@ -944,6 +944,13 @@ class BatchStepper:
         self._limit = 0 if max_episode_steps is None else int(max_episode_steps)
         if self._bound is not None:
             self._ip[I_LIMIT] = self._limit
+
+    def _ensure_bound(self, impl: Any) -> None:
+        """Re-bind when the env's data, controller (``impl``) or terrain profile changed."""
+        bound, env = self._bound, self.env
+        if (bound is None or bound[0] is not env.data or bound[1] is not impl
+                or bound[2] is not env.biped.profile):
+            self._bind()
 
     def _bind(self) -> None:
         env = self.env
@@ -1035,11 +1042,8 @@ class BatchStepper:
         env = self.env
         if env._closed:
             env._check_open("step")
-        bound = self._bound
         impl = env._reference.controller.impl if self._in_loop else None
-        if (bound is None or bound[0] is not env.data or bound[1] is not impl
-                or bound[2] is not env.biped.profile):
-            self._bind()
+        self._ensure_bound(impl)
         ip = self._ip
         scale = env._residual_scale
         if scale != self._residual_scale:  # a ramp changes it
@@ -1119,10 +1123,7 @@ class BatchStepper:
         env's contact scan and trunk height are left behind its MjData (:meth:`sync`)."""
         env = self.env
         env._check_open("reset")
-        bound = self._bound
-        if (bound is None or bound[0] is not env.data or bound[1] is not None
-                or bound[2] is not env.biped.profile):
-            self._bind()
+        self._ensure_bound(None)  # resets only without the reference in the loop
         model, data, rng = env.model, env.data, env.np_random
         stance, values = self._draw(rng)
         side = 0 if stance == "left" else 1
@@ -1287,14 +1288,6 @@ class InfoDraft:
         if resets is not None:
             self.masks[self._terms:, resets] = False
         return self.info
-
-
-def batched_info(steppers: list[BatchStepper], rec: np.ndarray, warnings: list[int],
-                 resets: np.ndarray | None = None) -> dict[str, Any]:
-    """Gymnasium's batched info of a step in which every env was stepped by its stepper
-    (what ``VectorEnv._add_info`` builds from the single infos: an array per key, the same
-    dtypes, a mask ``"_" + key`` of all True; ``resets``: :meth:`InfoDraft.fill`'s)."""
-    return InfoDraft(steppers, rec.shape[0]).fill(rec, warnings, resets)
 
 
 _INFO_KEYS: tuple[str, ...] = (

@@ -203,9 +203,9 @@ class BipedVectorEnv(VectorEnv):
         With a team (the caller and its workers), each thread takes the next env index from a
         shared counter until none is left (not a fixed slice each): a thread whose envs ran
         short (a walking robot is cheaper than a fallen one) takes over the rest instead of
-        idling at the end of the batch step. Which thread steps an
-        env changes nothing in it. ``tail()`` runs on the first thread to run out of envs
-        (while the others finish theirs) or, without a team, at the end."""
+        idling at the end of the batch step. Which thread steps an env changes nothing in it.
+        ``tail()`` runs on the first thread to run out of envs (while the others finish
+        theirs) or, without a team, at the end."""
         if self._pool is None:
             work(range(self.num_envs) if order is None else order, *args)
             if tail is not None:
@@ -312,7 +312,7 @@ class BipedVectorEnv(VectorEnv):
         # A bad row must leave the whole batch untouched, so rows are checked before any env
         # steps. Finite floats pass at once (each env checks its row again when it steps); for
         # anything else the single env's own check raises its own message.
-        if act.dtype in (np.float32, np.float64) and self._act64 is not None and act.ndim == 2:
+        if self._act64 is not None and act.dtype in (np.float32, np.float64):
             if batchstep.finite_into(act, self._act64):  # and the float64 rows, in one call
                 return act
         elif act.dtype.kind == "f" and np.isfinite(act).all():
@@ -325,7 +325,7 @@ class BipedVectorEnv(VectorEnv):
             except (TypeError, ValueError) as err:
                 raise type(err)(f"actions[{i}]: {err}") from err
         if self._act64 is not None:
-            self._act64[...] = np.asarray(act, dtype=np.float64)
+            self._act64[...] = act  # cast to float64, as the single env's check converts it
         return act
 
     def _check_open(self) -> None:
@@ -479,13 +479,13 @@ class BipedVectorEnv(VectorEnv):
         dicts = ([] if infos.count(None) == n else
                  [(i, info) for i, info in enumerate(infos) if info is not None])
         resets = self._reset_rows
-        any_reset = bool(resets.any())
-        if len(dicts) + (int(np.count_nonzero(resets)) if any_reset else 0) >= n:
+        n_resets = int(np.count_nonzero(resets))
+        if len(dicts) + n_resets >= n:
             return None  # no step's record row: the keys would be the resets' only
         draft, self._draft = self._draft, None
         if draft is None:
             draft = batchstep.InfoDraft(self._steppers, n)  # type: ignore[arg-type]
-        out = draft.fill(self._rec, self._warnings, resets if any_reset else None)
+        out = draft.fill(self._rec, self._warnings, resets if n_resets else None)
         if not dicts:
             return out
         keys = list(out)[::2]  # key, "_" + key, ...

@@ -61,8 +61,7 @@ def model_names(model: mujoco.MjModel) -> ModelNames:
     names = _NAMES.get(model)
     if names is None:
         def table(kind: mujoco.mjtObj, count: int) -> dict[str, int]:
-            return {mujoco.mj_id2name(model, kind, i): i for i in range(count)
-                    if mujoco.mj_id2name(model, kind, i)}
+            return {name: i for i in range(count) if (name := mujoco.mj_id2name(model, kind, i))}
 
         joints = table(mujoco.mjtObj.mjOBJ_JOINT, model.njnt)
         names = _NAMES[model] = ModelNames(
